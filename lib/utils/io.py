@@ -1,0 +1,45 @@
+"""Atomic file writing: a file is either absent or complete, never half-written."""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Callable, IO
+
+import torch
+
+
+def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> None:
+    """Write ``path`` by calling ``write(fileobj)`` on a temporary file in the same folder, then renaming it.
+
+    The temporary file is fsync'ed before the rename, and removed if ``write`` raises.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            write(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """Atomically write ``text`` (UTF-8) to ``path``."""
+    atomic_write(path, lambda handle: handle.write(text.encode("utf-8")))
+
+
+def atomic_write_json(path: str | os.PathLike, obj: Any, indent: int | None = None) -> None:
+    """Atomically write ``obj`` as JSON to ``path``."""
+    atomic_write_text(path, json.dumps(obj, indent=indent))
+
+
+def atomic_torch_save(path: str | os.PathLike, obj: Any) -> None:
+    """Atomically ``torch.save`` ``obj`` (tensors and plain Python values only) to ``path``."""
+    atomic_write(path, lambda handle: torch.save(obj, handle))

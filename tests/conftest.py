@@ -1,0 +1,67 @@
+"""Shared test fixtures: a tiny dataset in the Anti-UAV410 layout, written in milliseconds.
+
+``tiny_antiuav`` writes ``<tmp>/tiny/{train,val,test}/<seq>/000001.jpg ...`` with ``IR_label.json`` and
+``att/<seq>.txt``: a warm square drifting over a noisy grey sky, absent (``exist`` 0, ``[]``) in a few frames.
+It is deliberately simple; the realistic generator lives in ``lib/synthetic``.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+
+def write_tiny_sequence(seq_dir: Path, num_frames: int, size: tuple[int, int] = (160, 128), seed: int = 0,
+                        absent: tuple[int, ...] = ()) -> dict:
+    """Write one sequence; returns its label dict. ``size`` is (width, height)."""
+    rng = np.random.default_rng(seed)
+    width, height = size
+    seq_dir.mkdir(parents=True, exist_ok=True)
+    x, y, w, h = width * 0.4, height * 0.4, 12.0, 10.0
+    vx, vy = rng.uniform(-2, 2), rng.uniform(-2, 2)
+    exist, rects = [], []
+    for i in range(num_frames):
+        img = rng.normal(90, 6, (height, width)).clip(0, 255)
+        x = float(np.clip(x + vx, 2, width - w - 2))
+        y = float(np.clip(y + vy, 2, height - h - 2))
+        if i in absent:
+            exist.append(0)
+            rects.append([])
+        else:
+            img[int(y):int(y + h), int(x):int(x + w)] = 200
+            exist.append(1)
+            rects.append([round(x, 2), round(y, 2), w, h])
+        frame = np.repeat(img.astype(np.uint8)[:, :, None], 3, axis=2)
+        cv2.imwrite(str(seq_dir / f"{i + 1:06d}.jpg"), frame)
+    labels = {"exist": exist, "gt_rect": rects}
+    (seq_dir / "IR_label.json").write_text(json.dumps(labels))
+    return labels
+
+
+def write_tiny_dataset(root: Path, splits: dict[str, int], num_frames: int = 12) -> Path:
+    """Write ``root/<split>/seq_XXX`` for each split with the given number of sequences."""
+    for s_idx, (split, count) in enumerate(splits.items()):
+        for k in range(count):
+            name = f"seq_{k:03d}"
+            write_tiny_sequence(root / split / name, num_frames, seed=100 * s_idx + k, absent=(5,) if k % 2 else ())
+            att = root / split / "att"
+            att.mkdir(parents=True, exist_ok=True)
+            flags = [0] * 10
+            flags[1 + (k % 2) * 3] = 1
+            flags[7] = 1
+            (att / f"{name}.txt").write_text(",".join(map(str, flags)))
+    return root
+
+
+@pytest.fixture(scope="session")
+def tiny_antiuav(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Session-wide tiny dataset: train 3, val 1, test 2 sequences of 12 frames (160x128)."""
+    return write_tiny_dataset(tmp_path_factory.mktemp("data") / "tiny", {"train": 3, "val": 1, "test": 2})
