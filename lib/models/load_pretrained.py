@@ -1,0 +1,130 @@
+"""Loading pretrained weights into a tracker whose ``backbone`` is the OSTrack ViT.
+
+Two layouts are recognised by their top-level key:
+
+* ``model``: an MAE or DropMAE checkpoint. Its encoder tensors (``patch_embed.*``, ``cls_token``, ``pos_embed``,
+  ``blocks.*``, ``norm.*``) go into ``model.backbone``; the decoder (``decoder_*``), ``mask_token`` and anything
+  else are ignored. The position grid is interpolated to the backbone's ``pos_embed`` and to the template and
+  search grids (``pos_embed_z``, ``pos_embed_x``).
+* ``net``: an OSTrack checkpoint (the whole model, as written by OSTrack's trainer), loaded key by key.
+
+Files are read with ``torch.load(..., weights_only=True)``. Any shape mismatch refuses the whole file before a
+single tensor is copied.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping
+
+import torch
+from torch import nn
+
+from lib.utils.checkpoint import safe_load
+from lib.utils.errors import CheckpointError
+
+logger = logging.getLogger(__name__)
+
+_ENCODER_KEYS = ("cls_token", "pos_embed")
+_ENCODER_PREFIXES = ("patch_embed.", "blocks.", "norm.")
+_DERIVED_POS = ("backbone.pos_embed_z", "backbone.pos_embed_x")
+_SHOWN_MISMATCHES = 5
+
+
+@dataclass(frozen=True)
+class LoadReport:
+    """What a :func:`load_pretrained` call did. Key names are the model's (``loaded``, ``missing``) or the
+    file's (``ignored``)."""
+
+    path: str
+    kind: str  # "mae" (key "model", MAE or DropMAE) or "ostrack" (key "net")
+    loaded: tuple[str, ...]
+    missing: tuple[str, ...]
+    ignored: tuple[str, ...]
+
+    def summary(self) -> str:
+        return (f"{self.path} ({self.kind}): {len(self.loaded)} tensors loaded, {len(self.missing)} missing, "
+                f"{len(self.ignored)} ignored")
+
+
+def _tensor_dict(state: object, path: Path, key: str) -> dict[str, torch.Tensor]:
+    if not isinstance(state, Mapping) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise CheckpointError(f"{path}: entry {key!r} is not a mapping of names to tensors")
+    return {str(k).removeprefix("module."): v for k, v in state.items()}
+
+
+def _read(path: Path) -> tuple[str, dict[str, torch.Tensor]]:
+    """-> (kind, tensors) of the file, tensors named as in the file."""
+    checkpoint = safe_load(path)
+    if isinstance(checkpoint, Mapping) and "net" in checkpoint:
+        return "ostrack", _tensor_dict(checkpoint["net"], path, "net")
+    if isinstance(checkpoint, Mapping) and "model" in checkpoint:
+        return "mae", _tensor_dict(checkpoint["model"], path, "model")
+    raise CheckpointError(f"{path}: expected a dict with key 'model' (MAE/DropMAE) or 'net' (OSTrack)")
+
+
+def _map_names(kind: str, tensors: dict[str, torch.Tensor]) -> tuple[dict[str, torch.Tensor], list[str]]:
+    """File names -> model names; returns (mapped, ignored file keys before the model is consulted)."""
+    if kind == "ostrack":
+        return dict(tensors), []
+    mapped, ignored = {}, []
+    for name, tensor in tensors.items():
+        if name in _ENCODER_KEYS or name.startswith(_ENCODER_PREFIXES):
+            mapped[f"backbone.{name}"] = tensor
+        else:
+            ignored.append(name)
+    return mapped, ignored
+
+
+def _shape_problem(name: str, tensor: torch.Tensor, target: torch.Tensor, kind: str) -> bool:
+    """True when ``tensor`` cannot be loaded into ``target``. An MAE ``pos_embed`` may have another grid size."""
+    if kind == "mae" and name == "backbone.pos_embed":
+        return tensor.ndim != 3 or tensor.shape[0] != 1 or tensor.shape[2] != target.shape[2]
+    return tensor.shape != target.shape
+
+
+def _refuse_mismatches(path: Path, mapped: dict[str, torch.Tensor], targets: dict[str, torch.Tensor],
+                       kind: str) -> None:
+    bad = [name for name, tensor in mapped.items() if _shape_problem(name, tensor, targets[name], kind)]
+    if bad:
+        shown = "; ".join(f"{name}: file {tuple(mapped[name].shape)} vs model {tuple(targets[name].shape)}"
+                          for name in bad[:_SHOWN_MISMATCHES])
+        raise CheckpointError(f"{path}: {len(bad)} tensor shapes differ from the model (checkpoint of another "
+                              f"architecture?): {shown}")
+
+
+def load_pretrained(model: nn.Module, path: str | Path, strict: bool = False) -> LoadReport:
+    """Load the MAE/DropMAE (key ``model``) or OSTrack (key ``net``) file at ``path`` into ``model`` in place.
+
+    Args:
+        model: a module with a ``backbone`` attribute (:class:`~lib.models.ostrack.base_backbone.BaseBackbone`).
+        path: checkpoint file.
+        strict: refuse the file unless every model tensor is loaded and no file tensor is ignored.
+
+    Raises:
+        CheckpointError: unreadable file, unknown layout, shape mismatches, no tensor in common with the model,
+            or (``strict``) missing or ignored tensors. The model is unchanged then.
+    """
+    path = Path(path)
+    kind, tensors = _read(path)
+    mapped, ignored = _map_names(kind, tensors)
+    targets = model.state_dict()
+    ignored += [name for name in mapped if name not in targets]
+    mapped = {name: tensor for name, tensor in mapped.items() if name in targets}
+    if not mapped:
+        raise CheckpointError(f"{path}: no tensor matches the model (checkpoint of another architecture?)")
+    _refuse_mismatches(path, mapped, targets, kind)
+    pos_embed = mapped.pop("backbone.pos_embed") if kind == "mae" and "backbone.pos_embed" in mapped else None
+    loaded = set(mapped) | ({"backbone.pos_embed", *_DERIVED_POS} if pos_embed is not None else set())
+    missing = tuple(name for name in targets if name not in loaded)
+    if strict and (missing or ignored):
+        raise CheckpointError(f"{path}: strict loading failed, {len(missing)} missing (first: {list(missing[:3])}),"
+                              f" {len(ignored)} unexpected (first: {ignored[:3]})")
+    with torch.no_grad():
+        model.load_state_dict(mapped, strict=False)
+        if pos_embed is not None:
+            model.backbone.load_pos_embed(pos_embed)
+    report = LoadReport(str(path), kind, tuple(n for n in targets if n in loaded), missing, tuple(ignored))
+    logger.info("pretrained weights %s", report.summary())
+    return report
