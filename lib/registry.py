@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lib.config.core import ConfigNode, apply_cfg_options, load_yaml, merge_into
+from lib.config.core import ConfigNode, apply_cfg_options, merge_experiment_file
 from lib.utils.errors import ConfigError
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -61,9 +61,7 @@ class ScriptSpec:
 
     def load_config(self, config_name: str, options: list[str] | None = None) -> ConfigNode:
         """Defaults, merged with the experiment yaml, then ``--cfg-options`` overrides."""
-        cfg = self.default_config()
-        path = self.experiment_file(config_name)
-        merge_into(cfg, load_yaml(path), source=str(path))
+        cfg = merge_experiment_file(self.default_config(), self.experiment_file(config_name))
         return apply_cfg_options(cfg, options)
 
     def build_model(self, cfg: ConfigNode, training: bool) -> Any:

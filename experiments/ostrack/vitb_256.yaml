@@ -27,7 +27,7 @@ DATA:
     DATASETS_RATIO: [1]
     SAMPLE_PER_EPOCH: 10000
 MODEL:
-  PRETRAIN_FILE: "mae_pretrain_vit_base.pth"   # or a DropMAE checkpoint (the paper initialises from DropMAE)
+  PRETRAIN_FILE: "dropmae_pretrain_vit_base.pth"   # the same DropMAE init as cmrtrack; mae_pretrain_vit_base.pth = OSTrack's MAE
   BACKBONE:
     TYPE: vit_base_patch16_224
     STRIDE: 16

@@ -112,6 +112,28 @@ def load_yaml(path: str | Path) -> dict:
     return dict(data)
 
 
+BASE_KEY = "_BASE_"
+
+
+def merge_experiment_file(cfg: ConfigNode, path: str | Path, _seen: tuple[Path, ...] = ()) -> ConfigNode:
+    """Merge an experiment yaml into ``cfg`` in place and return it.
+
+    A file may start from another one with ``_BASE_: <path relative to this file>`` (used by the ablation configs,
+    which list only what they change); the base is merged first. Cycles raise ConfigError.
+    """
+    path = Path(path).resolve()
+    if path in _seen:
+        raise ConfigError(f"{path}: {BASE_KEY} chain loops back to this file")
+    data = load_yaml(path)
+    base = data.pop(BASE_KEY, None)
+    if base is not None:
+        if not isinstance(base, str):
+            raise ConfigError(f"{path}: {BASE_KEY} must be a file path, got {base!r}")
+        merge_experiment_file(cfg, path.parent / base, _seen + (path,))
+    merge_into(cfg, data, source=str(path))
+    return cfg
+
+
 def parse_cfg_options(options: Iterable[str] | None) -> dict:
     """Turn ``["TRAIN.LR=1e-3", "MODEL.CMR.ALPHA=0"]`` into a nested dict; values are parsed as yaml."""
     nested: dict = {}

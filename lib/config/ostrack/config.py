@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from lib.config.core import ConfigNode, apply_cfg_options, load_yaml, merge_into
+from lib.config.core import ConfigNode, apply_cfg_options, merge_experiment_file
 
 
 def default_config() -> ConfigNode:
@@ -118,9 +118,7 @@ def default_config() -> ConfigNode:
 
 def update_config_from_file(path: str | Path, cfg: ConfigNode | None = None) -> ConfigNode:
     """Merge the experiment yaml at ``path`` over ``cfg`` (default: fresh defaults) and return the result."""
-    cfg = default_config() if cfg is None else cfg
-    merge_into(cfg, load_yaml(path), source=str(path))
-    return cfg
+    return merge_experiment_file(default_config() if cfg is None else cfg, path)
 
 
 def load_config(path: str | Path, options: list[str] | None = None) -> ConfigNode:

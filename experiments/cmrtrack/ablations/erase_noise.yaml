@@ -1,0 +1,5 @@
+# Ablation (erasing fill: noise) over experiments/cmrtrack/vit_tiny_synth.yaml; only the lines below differ.
+_BASE_: ../vit_tiny_synth.yaml
+MODEL:
+  CMR:
+    ERASE_MODE: noise

@@ -1,0 +1,99 @@
+"""CMRTrack: the OSTrack one-stream tracker with motion evidence, token modulation and score fusion.
+
+Inputs are (B, 3, H, W) crops normalised with ``DATA.MEAN`` / ``DATA.STD``: the template ``Z``, the current search
+region ``X_t`` and the history ``X_{t-1}``, cropped with the same window as ``X_t``. Maps are (B, 1, Hs, Ws) on the
+score-map grid (``SEARCH.SIZE / STRIDE`` cells a side).
+"""
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from lib.config.core import ConfigNode
+from lib.models.cmr.fusion import ScoreFusion
+from lib.models.cmr.motion import DifferenceMap, MotionEvidenceEncoder, RawDifferenceMotion
+from lib.models.layers.head import CenterPredictor
+from lib.models.ostrack import build_ostrack
+from lib.models.ostrack.ostrack import OSTrack
+from lib.models.ostrack.vit import VisionTransformer
+from lib.utils.errors import ConfigError
+
+MOTION_SOURCES = ("learned", "raw_difference")
+RELIABILITY_MODES = ("learned", "fixed")
+
+
+class CMRTrack(OSTrack):
+    """The baseline's ``backbone`` and ``box_head`` (same parameter names, so OSTrack weights load) plus
+    ``motion_encoder`` (Phi, or the parameter-free raw difference) and ``score_fusion`` (or None).
+
+    Args:
+        backbone, box_head: the baseline's modules, reused as they are.
+        difference: computes ``D_t`` from the search and history crops.
+        motion_encoder: ``D_t`` (B,1,Hx,Wx) and a grid size -> ``M_t`` (B,1,Hs,Ws) in [0, 1].
+        score_fusion: reliability-aware fusion, or None to use ``S_t`` as the final map.
+        alpha: token modulation strength; ``token_modulation`` False disables the modulation.
+    """
+
+    def __init__(self, backbone: VisionTransformer, box_head: CenterPredictor, difference: DifferenceMap,
+                 motion_encoder: nn.Module, score_fusion: ScoreFusion | None, alpha: float,
+                 token_modulation: bool) -> None:
+        super().__init__(backbone, box_head)
+        self.difference = difference
+        self.motion_encoder = motion_encoder
+        self.score_fusion = score_fusion
+        self.alpha = alpha if token_modulation else 0.0
+
+    def motion(self, search: torch.Tensor, history: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(D_t, M_t)``: (B,1,Hx,Wx) difference map and (B,1,Hs,Ws) motion map."""
+        diff = self.difference(search, history)
+        return diff, self.motion_encoder(diff, (self.feat_sz_s, self.feat_sz_s))
+
+    def forward(self, template: torch.Tensor, search: torch.Tensor, history: torch.Tensor,
+                history_counterfactual: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """Everything :class:`OSTrack` returns, with ``score_map`` the final map ``S_final``, plus
+        ``score_map_app`` (S_t), ``motion_map`` (M_t), ``diff_map`` (D_t), ``reliability`` (B, 1) and, only when
+        ``history_counterfactual`` (the target-erased history, training) is given, ``motion_map_cf`` (M~_t).
+        ``pred_boxes`` is decoded at the peak of ``S_final``.
+        """
+        feat = self.forward_backbone(template, search)
+        diff, motion = self.motion(search, history)
+        feat_map = self.search_feature_map(feat)
+        if self.alpha != 0.0:
+            feat_map = feat_map * (1.0 + self.alpha * motion.to(feat_map.dtype))
+        out = self.forward_head(feat_map)
+        score_app = out["score_map"]
+        if self.score_fusion is None:
+            out["reliability"] = score_app.new_ones(score_app.shape[0], 1)
+        else:
+            fused = self.score_fusion(score_app, motion.to(score_app.dtype))
+            out["score_map"] = fused["score_map"]
+            out["reliability"] = fused["reliability"]
+            out["pred_boxes"] = self.box_head.cal_bbox(out["score_map"], out["size_map"],
+                                                       out["offset_map"]).view(-1, 1, 4)
+        out.update(score_map_app=score_app, motion_map=motion, diff_map=diff, backbone_feat=feat)
+        if history_counterfactual is not None:
+            out["motion_map_cf"] = self.motion(search, history_counterfactual)[1]
+        return out
+
+
+def _choice(cfg: ConfigNode, key: str, allowed: tuple[str, ...]) -> str:
+    value = cfg.MODEL.CMR[key]
+    if value not in allowed:
+        raise ConfigError(f"MODEL.CMR.{key} must be one of {', '.join(allowed)}, got {value!r}")
+    return value
+
+
+def build_cmrtrack(cfg: ConfigNode, training: bool = True) -> CMRTrack:
+    """Build CMRTrack from ``cfg``: the baseline built by :func:`build_ostrack` (pretrained weights included),
+    then the plugin's modules, randomly initialised."""
+    cmr = cfg.MODEL.CMR
+    source = _choice(cfg, "MOTION_SOURCE", MOTION_SOURCES)
+    reliability = _choice(cfg, "RELIABILITY", RELIABILITY_MODES)
+    base = build_ostrack(cfg, training)
+    motion_encoder = MotionEvidenceEncoder(cmr.MOTION_HIDDEN) if source == "learned" else RawDifferenceMotion()
+    fusion = (ScoreFusion(beta=cmr.BETA, hidden=cmr.FUSION_HIDDEN, residual_scale=cmr.RESIDUAL_SCALE,
+                          learned_reliability=reliability == "learned", reliability_hidden=cmr.RELIABILITY_HIDDEN,
+                          temperature=cmr.SOFTARGMAX_TEMPERATURE)
+              if cmr.SCORE_FUSION else None)
+    return CMRTrack(base.backbone, base.box_head, DifferenceMap(cfg.DATA.STD), motion_encoder, fusion,
+                    alpha=cmr.ALPHA, token_modulation=cmr.TOKEN_MODULATION)

@@ -1,0 +1,99 @@
+"""Counterfactual target-erased history ``X~_{t-1} = E(X_{t-1}, gamma * b_{t-1})`` (training only).
+
+Boxes are (B, 4) ``xywh`` normalised by the crop size, in the history crop's coordinates. The erased region is the
+box scaled by ``gamma`` about its centre; a pixel is erased when its centre ``(j + 0.5)`` lies inside it. Images are
+(B, C, H, W) normalised with ``DATA.MEAN`` / ``DATA.STD``; fills are computed in that space, except ``zero``, which
+is black in pixel space (normalised value ``-mean / std``).
+
+Fills (``MODEL.CMR.ERASE_MODE``, the paper's erasing-strategy table):
+    global_mean: the per-channel mean of the whole history crop (the paper's default)
+    local_mean: the per-channel mean of the ring between the erased box and that box doubled (else global mean)
+    zero: black pixels
+    noise: Gaussian noise with the crop's per-channel mean and standard deviation
+    blur: the crop blurred with a box filter about twice the erased box's larger side
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import torch
+import torch.nn.functional as F
+
+ERASE_MODES = ("global_mean", "local_mean", "zero", "noise", "blur")
+
+
+def box_mask(boxes: torch.Tensor, scale: float, height: int, width: int) -> torch.Tensor:
+    """(B, 4) normalised ``xywh`` -> (B, 1, H, W) bool mask of the box scaled by ``scale`` about its centre."""
+    cx = (boxes[:, 0] + 0.5 * boxes[:, 2]) * width
+    cy = (boxes[:, 1] + 0.5 * boxes[:, 3]) * height
+    half_w = 0.5 * scale * boxes[:, 2] * width
+    half_h = 0.5 * scale * boxes[:, 3] * height
+    xs = torch.arange(width, device=boxes.device, dtype=boxes.dtype) + 0.5
+    ys = torch.arange(height, device=boxes.device, dtype=boxes.dtype) + 0.5
+    inside_x = (xs[None, :] >= (cx - half_w)[:, None]) & (xs[None, :] < (cx + half_w)[:, None])
+    inside_y = (ys[None, :] >= (cy - half_h)[:, None]) & (ys[None, :] < (cy + half_h)[:, None])
+    return (inside_y[:, :, None] & inside_x[:, None, :]).unsqueeze(1)
+
+
+def _masked_channel_mean(images: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    weight = mask.to(images.dtype)
+    return (images * weight).sum(dim=(2, 3), keepdim=True) / weight.sum(dim=(2, 3), keepdim=True).clamp(min=1.0)
+
+
+def _blurred(images: torch.Tensor, boxes: torch.Tensor, scale: float) -> torch.Tensor:
+    sides = (scale * boxes[:, 2:] * images.shape[-1]).amax(dim=1)
+    out = []
+    for image, side in zip(images, sides.tolist()):
+        kernel = 2 * max(int(round(side)), 1) + 1
+        out.append(F.avg_pool2d(image[None], kernel, stride=1, padding=kernel // 2, count_include_pad=False))
+    return torch.cat(out, dim=0)
+
+
+class TargetEraser:
+    """Builds the target-erased history crops.
+
+    Args:
+        mean, std: ``DATA.MEAN`` and ``DATA.STD`` (used by the ``zero`` fill).
+        scale: ``gamma`` (``MODEL.CMR.ERASE_SCALE``).
+        mode: one of :data:`ERASE_MODES`.
+    """
+
+    def __init__(self, mean: Sequence[float], std: Sequence[float], scale: float = 1.0,
+                 mode: str = "global_mean") -> None:
+        if mode not in ERASE_MODES:
+            raise ValueError(f"MODEL.CMR.ERASE_MODE must be one of {', '.join(ERASE_MODES)}, got {mode!r}")
+        self.black = [-m / s for m, s in zip(mean, std)]
+        self.scale = scale
+        self.mode = mode
+
+    def fill(self, images: torch.Tensor, boxes: torch.Tensor, mask: torch.Tensor,
+             generator: torch.Generator | None = None) -> torch.Tensor:
+        """The (B, C, H, W) values that replace the erased pixels."""
+        whole = torch.ones_like(mask)
+        if self.mode == "global_mean":
+            return _masked_channel_mean(images, whole).expand_as(images)
+        if self.mode == "local_mean":
+            ring = box_mask(boxes, 2.0 * self.scale, *images.shape[-2:]) & ~mask
+            has_ring = ring.flatten(1).any(dim=1).view(-1, 1, 1, 1)
+            local = _masked_channel_mean(images, ring)
+            return torch.where(has_ring, local, _masked_channel_mean(images, whole)).expand_as(images)
+        if self.mode == "zero":
+            return torch.tensor(self.black, dtype=images.dtype, device=images.device).view(1, -1, 1, 1).expand_as(images)
+        if self.mode == "noise":
+            mean = _masked_channel_mean(images, whole)
+            std = images.std(dim=(2, 3), keepdim=True)
+            noise = torch.randn(images.shape, generator=generator, dtype=images.dtype, device=images.device)
+            return mean + std * noise
+        return _blurred(images, boxes, self.scale)
+
+    def __call__(self, images: torch.Tensor, boxes: torch.Tensor, valid: torch.Tensor,
+                 generator: torch.Generator | None = None) -> torch.Tensor:
+        """Erase the scaled boxes of the ``valid`` (B,) samples; other samples are returned unchanged.
+
+        Args:
+            images: (B, C, H, W) normalised history crops.
+            boxes: (B, 4) normalised ``xywh`` in the history crop.
+            valid: (B,) bool, the target is labelled in the history frame.
+        """
+        mask = box_mask(boxes, self.scale, *images.shape[-2:]) & valid.view(-1, 1, 1, 1)
+        return torch.where(mask, self.fill(images, boxes, mask, generator), images)

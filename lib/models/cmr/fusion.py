@@ -1,0 +1,76 @@
+"""Reliability-aware score fusion of the appearance score map ``S_t`` and the motion map ``M_t``.
+
+All maps are (B, 1, H, W) in [0, 1]. Centres are in normalised [0, 1] grid coordinates, cell ``j`` at
+``(j + 0.5) / W``.
+"""
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+EPS = 1e-4
+
+
+def logit(p: torch.Tensor) -> torch.Tensor:
+    """``log(p / (1 - p))`` with ``p`` clamped to ``[EPS, 1 - EPS]``."""
+    p = p.clamp(EPS, 1.0 - EPS)
+    return torch.log(p) - torch.log1p(-p)
+
+
+def soft_argmax(maps: torch.Tensor, temperature: float = 1.0) -> torch.Tensor:
+    """(B, 1, H, W) probability maps -> (B, 2) centres ``(x, y)`` in [0, 1], weights ``softmax(logit(map)/T)``."""
+    b, _, h, w = maps.shape
+    weights = torch.softmax(logit(maps).flatten(1) / temperature, dim=1).view(b, h, w)
+    xs = (torch.arange(w, device=maps.device, dtype=maps.dtype) + 0.5) / w
+    ys = (torch.arange(h, device=maps.device, dtype=maps.dtype) + 0.5) / h
+    return torch.stack([(weights.sum(dim=1) * xs).sum(dim=1), (weights.sum(dim=2) * ys).sum(dim=1)], dim=1)
+
+
+def reliability_features(score: torch.Tensor, motion: torch.Tensor, temperature: float) -> torch.Tensor:
+    """``[p_s, p_m, d_sm]`` (B, 3): the peaks of both maps and the distance of their soft-argmax centres / sqrt(2)."""
+    p_s = score.flatten(1).amax(dim=1)
+    p_m = motion.flatten(1).amax(dim=1)
+    d_sm = (soft_argmax(score, temperature) - soft_argmax(motion, temperature)).norm(dim=1) / math.sqrt(2.0)
+    return torch.stack([p_s, p_m, d_sm], dim=1)
+
+
+class ScoreFusion(nn.Module):
+    """``S_final = S_t + beta * r_t * (S_m - S_t)`` with ``S_m = sigmoid(logit(S_t) + Delta_t)``.
+
+    ``Delta_t = residual_scale * tanh(conv1x1(GELU(BN(conv3x3([S_t, M_t])))))``; ``r_t = MLP([p_s, p_m, d_sm])``
+    ending in a sigmoid (``learned``) or 1 (``fixed``). The statistics fed to the MLP are detached, so ``r_t`` is
+    trained by the fusion and reliability losses through the MLP only.
+
+    Args:
+        beta: fusion coefficient.
+        hidden: channels of the 3x3 conv.
+        residual_scale: bound of ``|Delta_t|`` in logit units.
+        learned_reliability: ``False`` fixes ``r_t = 1``.
+        reliability_hidden: width of the reliability MLP.
+        temperature: soft-argmax temperature.
+    """
+
+    def __init__(self, beta: float, hidden: int = 16, residual_scale: float = 2.0, learned_reliability: bool = True,
+                 reliability_hidden: int = 16, temperature: float = 1.0) -> None:
+        super().__init__()
+        self.beta = beta
+        self.residual_scale = residual_scale
+        self.temperature = temperature
+        self.residual = nn.Sequential(nn.Conv2d(2, hidden, 3, padding=1, bias=False), nn.BatchNorm2d(hidden),
+                                      nn.GELU(), nn.Conv2d(hidden, 1, 1))
+        self.reliability = (nn.Sequential(nn.Linear(3, reliability_hidden), nn.ReLU(inplace=True),
+                                          nn.Linear(reliability_hidden, 1), nn.Sigmoid())
+                            if learned_reliability else None)
+
+    def forward(self, score: torch.Tensor, motion: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Returns ``score_map`` (S_final), ``score_map_motion`` (S_m), ``delta`` (B,1,H,W), ``reliability`` (B,1)."""
+        delta = self.residual_scale * torch.tanh(self.residual(torch.cat([score, motion], dim=1)))
+        motion_score = torch.sigmoid(logit(score) + delta)
+        if self.reliability is None:
+            reliability = score.new_ones(score.shape[0], 1)
+        else:
+            reliability = self.reliability(reliability_features(score, motion, self.temperature).detach())
+        fused = score + self.beta * reliability.view(-1, 1, 1, 1) * (motion_score - score)
+        return {"score_map": fused, "score_map_motion": motion_score, "delta": delta, "reliability": reliability}

@@ -1,0 +1,66 @@
+"""Motion evidence: the temporal difference map ``D_t`` and the motion evidence encoder ``Phi``.
+
+Value range: the network sees images normalised with ``DATA.MEAN`` / ``DATA.STD``; ``D_t`` is computed on the
+de-normalised pixels in [0, 1] (pixel value / 255), identically in training and tracking, so
+``D_t = mean_c |X_t - X_{t-1}|`` lies in [0, 1].
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+class DifferenceMap(nn.Module):
+    """``D_t = mean_c |X_t - X_{t-1}|`` on de-normalised [0, 1] pixels.
+
+    Args:
+        std: the per-channel normalisation scale of the input images (``DATA.STD``); the mean cancels.
+    """
+
+    def __init__(self, std: Sequence[float]) -> None:
+        super().__init__()
+        self.register_buffer("std", torch.tensor(list(std), dtype=torch.float32).view(1, -1, 1, 1), persistent=False)
+
+    def forward(self, current: torch.Tensor, history: torch.Tensor) -> torch.Tensor:
+        """(B, C, H, W) normalised crops -> (B, 1, H, W) in [0, 1]."""
+        return ((current - history) * self.std.to(current.dtype)).abs().mean(dim=1, keepdim=True)
+
+
+def resize_to_grid(maps: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """Resize (B, 1, H, W) maps to the score-map grid with area averaging (identity if already that size)."""
+    if tuple(maps.shape[-2:]) == tuple(size):
+        return maps
+    return F.interpolate(maps, size=size, mode="area")
+
+
+def _conv_bn_relu(in_channels: int, out_channels: int) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(in_channels, out_channels, 3, padding=1, bias=False),
+                         nn.BatchNorm2d(out_channels), nn.ReLU(inplace=True))
+
+
+class MotionEvidenceEncoder(nn.Module):
+    """``Phi``: two 3x3 conv + BatchNorm + ReLU blocks, a 1x1 conv to one channel, a sigmoid, resized.
+
+    Input ``D_t`` (B, 1, Hx, Wx) in [0, 1]; output ``M_t`` (B, 1, H, W) in [0, 1] on the score-map grid.
+    """
+
+    def __init__(self, hidden: int = 16) -> None:
+        super().__init__()
+        self.block1 = _conv_bn_relu(1, hidden)
+        self.block2 = _conv_bn_relu(hidden, hidden)
+        self.predict = nn.Conv2d(hidden, 1, 1)
+
+    def forward(self, diff: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
+        return resize_to_grid(torch.sigmoid(self.predict(self.block2(self.block1(diff)))), grid)
+
+
+class RawDifferenceMotion(nn.Module):
+    """Motion-baseline ablation: ``M_t`` is ``D_t`` itself, resized to the grid and scaled to a peak of 1."""
+
+    def forward(self, diff: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
+        resized = resize_to_grid(diff, grid)
+        peak = resized.flatten(1).amax(dim=1).clamp(min=1e-6).view(-1, 1, 1, 1)
+        return resized / peak

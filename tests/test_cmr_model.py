@@ -1,0 +1,227 @@
+"""The CMR plugin's modules: shapes, value ranges, the eraser, equivalence with the baseline, ablation switches."""
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from lib.config.core import ConfigNode
+from lib.models.cmr.counterfactual import ERASE_MODES, TargetEraser, box_mask
+from lib.models.cmr.fusion import ScoreFusion, logit, reliability_features, soft_argmax
+from lib.models.cmr.motion import DifferenceMap, MotionEvidenceEncoder, RawDifferenceMotion
+from lib.models.ostrack import build_ostrack
+from lib.registry import get_script
+from lib.utils.errors import ConfigError
+
+MEAN = [0.485, 0.456, 0.406]
+STD = [0.229, 0.224, 0.225]
+CMR = get_script("cmrtrack")
+
+
+def tiny_cfg(*options: str) -> ConfigNode:
+    return CMR.load_config("vit_tiny_synth", list(options))
+
+
+def inputs(batch: int = 2, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    gen = torch.Generator().manual_seed(seed)
+    return (torch.randn(batch, 3, 64, 64, generator=gen), torch.randn(batch, 3, 128, 128, generator=gen),
+            torch.randn(batch, 3, 128, 128, generator=gen))
+
+
+def test_difference_map_is_channel_mean_of_pixel_difference() -> None:
+    pixels_t = torch.rand(1, 3, 8, 8)
+    pixels_h = torch.rand(1, 3, 8, 8)
+    mean, std = torch.tensor(MEAN).view(1, 3, 1, 1), torch.tensor(STD).view(1, 3, 1, 1)
+    diff = DifferenceMap(STD)((pixels_t - mean) / std, (pixels_h - mean) / std)
+    assert diff.shape == (1, 1, 8, 8)
+    torch.testing.assert_close(diff, (pixels_t - pixels_h).abs().mean(dim=1, keepdim=True))
+
+
+def test_motion_encoder_shape_and_range() -> None:
+    phi = MotionEvidenceEncoder(hidden=16)
+    with torch.no_grad():
+        motion = phi(torch.rand(2, 1, 128, 128), (16, 16))
+    assert motion.shape == (2, 1, 16, 16)
+    assert float(motion.min()) >= 0.0 and float(motion.max()) <= 1.0
+    assert [type(m).__name__ for m in phi.block1] == ["Conv2d", "BatchNorm2d", "ReLU"]
+    assert phi.block1[0].kernel_size == (3, 3) and phi.predict.kernel_size == (1, 1)
+
+
+def test_raw_difference_motion_peaks_at_one() -> None:
+    diff = torch.zeros(1, 1, 32, 32)
+    diff[..., 8:12, 8:12] = 0.3
+    motion = RawDifferenceMotion()(diff, (8, 8))
+    assert motion.shape == (1, 1, 8, 8)
+    assert math.isclose(float(motion.max()), 1.0, rel_tol=1e-6)
+    assert float(motion[0, 0, 2, 2]) == pytest.approx(1.0) and float(motion[0, 0, 6, 6]) == 0.0
+
+
+def test_soft_argmax_finds_a_sharp_peak() -> None:
+    maps = torch.full((1, 1, 10, 10), 1e-4)
+    maps[0, 0, 7, 2] = 1 - 1e-4
+    centre = soft_argmax(maps)
+    torch.testing.assert_close(centre, torch.tensor([[0.25, 0.75]]), atol=1e-3, rtol=0)
+
+
+def test_reliability_features_by_hand() -> None:
+    score = torch.full((1, 1, 4, 4), 1e-4)
+    motion = torch.full((1, 1, 4, 4), 1e-4)
+    score[0, 0, 0, 0] = 0.9
+    motion[0, 0, 3, 3] = 0.8
+    feats = reliability_features(score, motion, temperature=0.05)
+    assert feats[0, 0] == pytest.approx(0.9) and feats[0, 1] == pytest.approx(0.8)
+    # the centres are at cells (0, 0) and (3, 3): 0.125 and 0.875 in each coordinate
+    assert feats[0, 2] == pytest.approx(math.hypot(0.75, 0.75) / math.sqrt(2), abs=1e-3)
+
+
+def test_score_fusion_formula() -> None:
+    torch.manual_seed(0)
+    fusion = ScoreFusion(beta=0.5).eval()
+    score = torch.rand(2, 1, 6, 6).clamp(0.01, 0.99)
+    motion = torch.rand(2, 1, 6, 6)
+    with torch.no_grad():
+        out = fusion(score, motion)
+    with torch.no_grad():
+        delta = fusion.residual_scale * torch.tanh(fusion.residual(torch.cat([score, motion], 1)))
+    motion_score = torch.sigmoid(logit(score) + delta)
+    r = out["reliability"].view(-1, 1, 1, 1)
+    torch.testing.assert_close(out["score_map"], score + 0.5 * r * (motion_score - score))
+    assert out["reliability"].shape == (2, 1)
+    assert float(out["delta"].abs().max()) <= fusion.residual_scale
+    assert float(out["score_map"].min()) > 0 and float(out["score_map"].max()) < 1
+
+
+def test_fixed_reliability_is_one() -> None:
+    out = ScoreFusion(beta=0.5, learned_reliability=False)(torch.rand(3, 1, 4, 4), torch.rand(3, 1, 4, 4))
+    assert torch.equal(out["reliability"], torch.ones(3, 1))
+
+
+def test_box_mask_covers_exactly_the_scaled_box() -> None:
+    boxes = torch.tensor([[0.25, 0.5, 0.25, 0.125]])  # 16x16 crop: x 4..8, y 8..10
+    mask = box_mask(boxes, 1.0, 16, 16)[0, 0]
+    expected = torch.zeros(16, 16, dtype=torch.bool)
+    expected[8:10, 4:8] = True
+    assert torch.equal(mask, expected)
+    doubled = box_mask(boxes, 2.0, 16, 16)[0, 0]  # about the centre (6, 9): x 2..10, y 7..11
+    expected = torch.zeros(16, 16, dtype=torch.bool)
+    expected[7:11, 2:10] = True
+    assert torch.equal(doubled, expected)
+
+
+@pytest.mark.parametrize("mode", ERASE_MODES)
+def test_eraser_changes_only_the_scaled_box_of_valid_samples(mode: str) -> None:
+    gen = torch.Generator().manual_seed(0)
+    images = torch.randn(2, 3, 32, 32, generator=gen)
+    boxes = torch.tensor([[0.25, 0.25, 0.25, 0.25], [0.5, 0.5, 0.25, 0.25]])
+    valid = torch.tensor([True, False])
+    erased = TargetEraser(MEAN, STD, scale=1.5, mode=mode)(images, boxes, valid, generator=gen)
+    mask = box_mask(boxes, 1.5, 32, 32)[0, 0]
+    assert torch.equal(erased[1], images[1])
+    assert torch.equal(erased[0][:, ~mask], images[0][:, ~mask])
+    assert not torch.equal(erased[0][:, mask], images[0][:, mask])
+
+
+def test_eraser_global_mean_fill_values() -> None:
+    images = torch.arange(2 * 8 * 8, dtype=torch.float32).view(1, 2, 8, 8)
+    erased = TargetEraser([0.0, 0.0], [1.0, 1.0], mode="global_mean")(
+        images, torch.tensor([[0.0, 0.0, 0.5, 0.5]]), torch.tensor([True]))
+    torch.testing.assert_close(erased[0, 0, :4, :4], torch.full((4, 4), float(images[0, 0].mean())))
+    torch.testing.assert_close(erased[0, 1, :4, :4], torch.full((4, 4), float(images[0, 1].mean())))
+
+
+def test_eraser_zero_fill_is_black_in_pixel_space() -> None:
+    erased = TargetEraser(MEAN, STD, mode="zero")(torch.zeros(1, 3, 4, 4), torch.tensor([[0.0, 0.0, 1.0, 1.0]]),
+                                                  torch.tensor([True]))
+    pixels = erased * torch.tensor(STD).view(1, 3, 1, 1) + torch.tensor(MEAN).view(1, 3, 1, 1)
+    torch.testing.assert_close(pixels, torch.zeros_like(pixels), atol=1e-6, rtol=0)
+
+
+def test_cmrtrack_outputs_shapes_and_ranges() -> None:
+    torch.manual_seed(0)
+    model = CMR.build_model(tiny_cfg(), training=True)
+    z, x, h = inputs()
+    with torch.no_grad():
+        out = model(z, x, h, history_counterfactual=h.flip(-1))
+    assert out["pred_boxes"].shape == (2, 1, 4)
+    for key in ("score_map", "score_map_app", "motion_map", "motion_map_cf"):
+        assert out[key].shape == (2, 1, 16, 16), key
+        assert 0.0 <= float(out[key].min()) and float(out[key].max()) <= 1.0, key
+    assert out["diff_map"].shape == (2, 1, 128, 128)
+    assert out["reliability"].shape == (2, 1)
+    assert out["size_map"].shape == (2, 2, 16, 16) and out["offset_map"].shape == (2, 2, 16, 16)
+    assert out["backbone_feat"].shape == (2, 64 + 256, 96)
+
+
+def test_no_counterfactual_map_without_counterfactual_input() -> None:
+    model = CMR.build_model(tiny_cfg(), training=False).eval()
+    calls = []
+    model.motion_encoder.register_forward_hook(lambda *args: calls.append(1))
+    out = model(*inputs())
+    assert "motion_map_cf" not in out and len(calls) == 1
+
+
+def test_alpha_and_beta_zero_reproduce_the_baseline() -> None:
+    torch.manual_seed(0)
+    model = CMR.build_model(tiny_cfg("MODEL.CMR.ALPHA=0", "MODEL.CMR.BETA=0"), training=False).eval()
+    baseline = build_ostrack(get_script("ostrack").load_config("vit_tiny_synth"), training=False).eval()
+    result = baseline.load_state_dict(model.state_dict(), strict=False)
+    assert not result.missing_keys and all(k.startswith(("motion_encoder.", "score_fusion.", "difference."))
+                                           for k in result.unexpected_keys)
+    z, x, h = inputs()
+    with torch.no_grad():
+        ours, theirs = model(z, x, h), baseline(z, x)
+    for key in ("pred_boxes", "score_map", "size_map", "offset_map", "backbone_feat"):
+        assert torch.equal(ours[key], theirs[key]), key
+
+
+def test_token_modulation_changes_search_tokens_only() -> None:
+    torch.manual_seed(0)
+    model = CMR.build_model(tiny_cfg("MODEL.CMR.ALPHA=0.5", "MODEL.CMR.SCORE_FUSION=False"), training=False).eval()
+    z, x, h = inputs()
+    with torch.no_grad():
+        out = model(z, x, h)
+        feat = model.forward_backbone(z, x)
+        fmap = model.search_feature_map(feat) * (1 + 0.5 * out["motion_map"])
+        expected = model.forward_head(fmap)
+    torch.testing.assert_close(out["score_map"], expected["score_map"])
+    assert torch.equal(out["backbone_feat"], feat)
+
+
+@pytest.mark.parametrize("name, check", [
+    ("no_counterfactual", lambda cfg, m: not cfg.MODEL.CMR.COUNTERFACTUAL and cfg.TRAIN.CF_WEIGHT == 0
+     and cfg.TRAIN.CF_BG_WEIGHT == 0),
+    ("no_token_modulation", lambda cfg, m: m.alpha == 0.0),
+    ("no_score_fusion", lambda cfg, m: m.score_fusion is None and cfg.TRAIN.FUSION_WEIGHT == 0),
+    ("no_reliability_supervision", lambda cfg, m: cfg.TRAIN.REL_WEIGHT == 0 and m.score_fusion.reliability is not None),
+    ("raw_difference", lambda cfg, m: isinstance(m.motion_encoder, RawDifferenceMotion)
+     and m.score_fusion.reliability is None),
+    ("supervised_motion", lambda cfg, m: isinstance(m.motion_encoder, MotionEvidenceEncoder)
+     and m.score_fusion.reliability is None and cfg.TRAIN.CF_WEIGHT == 0 and cfg.TRAIN.MOTION_WEIGHT > 0),
+    ("fusion_without_reliability", lambda cfg, m: m.score_fusion.reliability is None and cfg.TRAIN.CF_WEIGHT > 0),
+    ("erase_zero", lambda cfg, m: cfg.MODEL.CMR.ERASE_MODE == "zero"),
+    ("erase_noise", lambda cfg, m: cfg.MODEL.CMR.ERASE_MODE == "noise"),
+    ("erase_blur", lambda cfg, m: cfg.MODEL.CMR.ERASE_MODE == "blur"),
+    ("erase_local_mean", lambda cfg, m: cfg.MODEL.CMR.ERASE_MODE == "local_mean"),
+])
+def test_ablation_configs_switch_what_they_claim(name: str, check) -> None:
+    cfg = CMR.load_config(f"ablations/{name}")
+    full = tiny_cfg()
+    assert check(cfg, CMR.build_model(cfg, training=False))
+    assert cfg.DATA == full.DATA and cfg.TEST == full.TEST and cfg.MODEL.BACKBONE == full.MODEL.BACKBONE
+
+
+@pytest.mark.parametrize("config", ["vitb_256", "vit_tiny_synth"])
+def test_cmrtrack_configs_equal_the_baseline_outside_the_plugin(config: str) -> None:
+    ours = CMR.load_config(config).to_dict()
+    theirs = get_script("ostrack").load_config(config).to_dict()
+    plugin_train = {"MOTION_WEIGHT", "CF_WEIGHT", "CF_BG_WEIGHT", "REL_WEIGHT", "FUSION_WEIGHT"}
+    assert ours["DATA"] == theirs["DATA"]
+    assert {k: v for k, v in ours["TRAIN"].items() if k not in plugin_train} == theirs["TRAIN"]
+    assert {k: v for k, v in ours["TEST"].items() if k != "HISTORY_MODE"} == theirs["TEST"]
+    assert {k: v for k, v in ours["MODEL"].items() if k != "CMR"} == theirs["MODEL"]
+
+
+def test_invalid_plugin_choice_names_the_key() -> None:
+    with pytest.raises(ConfigError, match="MODEL.CMR.MOTION_SOURCE"):
+        CMR.build_model(tiny_cfg("MODEL.CMR.MOTION_SOURCE=optical_flow"), training=False)
