@@ -1,0 +1,1 @@
+"""Test-time helpers shared by the trackers (cosine windows)."""
