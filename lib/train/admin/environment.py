@@ -3,14 +3,22 @@
 ``python tracking/create_default_local_file.py --workspace_dir . --data_dir ./data --save_dir ./output`` writes
 ``lib/train/admin/local.py`` (ignored by git). Training and testing both read it; when it was never written, the
 defaults below (relative to the repository root) are used, so a fresh clone works as it is.
+
+The environment variable ``CMRTRACK_DATA_DIR``, when set, overrides ``data_dir`` and puts the dataset folders
+(``Anti-UAV410``, ``Anti-UAV``, ``synth_ir``) under it; it reaches worker processes (torchrun, DataLoader
+workers) that cannot be handed settings directly, e.g. in tests.
 """
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass, fields
+import os
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 from lib.registry import REPO_ROOT
+
+DATA_DIR_VARIABLE = "CMRTRACK_DATA_DIR"
+DATA_FIELDS = ("data_dir", "antiuav410_dir", "antiuav_dir", "synth_ir_dir")
 
 
 @dataclass(frozen=True)
@@ -58,10 +66,15 @@ def render_local_file(settings: EnvSettings) -> str:
 
 
 def env_settings() -> EnvSettings:
-    """Paths from ``lib/train/admin/local.py`` if present, else defaults under the repository root."""
-    defaults = make_settings(REPO_ROOT, REPO_ROOT / "data", REPO_ROOT / "output")
-    if not (REPO_ROOT / "lib" / "train" / "admin" / "local.py").is_file():
-        return defaults
-    paths = getattr(importlib.import_module("lib.train.admin.local"), "PATHS", {})
-    values = {f.name: Path(paths.get(f.name, getattr(defaults, f.name))) for f in fields(EnvSettings)}
-    return EnvSettings(**values)
+    """Paths from ``lib/train/admin/local.py`` if present, else defaults under the repository root; then the
+    ``CMRTRACK_DATA_DIR`` override."""
+    settings = make_settings(REPO_ROOT, REPO_ROOT / "data", REPO_ROOT / "output")
+    if (REPO_ROOT / "lib" / "train" / "admin" / "local.py").is_file():
+        paths = getattr(importlib.import_module("lib.train.admin.local"), "PATHS", {})
+        settings = EnvSettings(**{f.name: Path(paths.get(f.name, getattr(settings, f.name)))
+                                  for f in fields(EnvSettings)})
+    data_dir = os.environ.get(DATA_DIR_VARIABLE)
+    if data_dir:
+        moved = make_settings(settings.workspace_dir, data_dir, settings.save_dir)
+        settings = replace(settings, **{name: getattr(moved, name) for name in DATA_FIELDS})
+    return settings
