@@ -1,0 +1,89 @@
+"""The cmrtrack test tracker: causal history crops, one forward pass per frame, no counterfactual input."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from lib.registry import get_script
+from lib.test.evaluation.datasets import get_dataset
+from lib.utils.crop import crop_image
+from lib.utils.errors import ConfigError
+
+CMR = get_script("cmrtrack")
+
+
+def make_tracker(*options: str):
+    torch.manual_seed(0)
+    params = CMR.parameters_fn()("vit_tiny_synth", list(options), checkpoint="unused.pth.tar", device="cpu")
+    network = CMR.build_model(params.cfg, training=False)
+    calls: list[dict] = []
+    network.register_forward_pre_hook(
+        lambda module, args, kwargs: calls.append({"args": [a.clone() for a in args], "kwargs": dict(kwargs)}),
+        with_kwargs=True)
+    outputs: list[dict] = []
+    network.register_forward_hook(lambda module, args, out: outputs.append(out))
+    return CMR.tracker_class()(params, network=network), calls, outputs
+
+
+def frames_and_box(tiny_antiuav: Path) -> tuple[list[np.ndarray], list[float]]:
+    sequence = get_dataset("synth_ir_test", root=tiny_antiuav)[0]
+    return list(sequence.iter_frames())[:6], sequence.labels.boxes[0].tolist()
+
+
+def test_aligned_history_of_a_static_scene_equals_the_search_crop(tiny_antiuav: Path) -> None:
+    tracker, calls, outputs = make_tracker()
+    frames, box = frames_and_box(tiny_antiuav)
+    tracker.initialize(frames[0], {"init_bbox": box})
+    for _ in range(3):
+        tracker.track(frames[0])
+    assert len(calls) == 3
+    for call, out in zip(calls, outputs):
+        template, search, history = call["args"]
+        assert torch.equal(search, history)
+        assert float(out["diff_map"].abs().max()) == 0.0
+
+
+def test_aligned_history_is_the_previous_frame_in_the_current_window(tiny_antiuav: Path) -> None:
+    tracker, calls, _ = make_tracker()
+    frames, box = frames_and_box(tiny_antiuav)
+    tracker.initialize(frames[0], {"init_bbox": box})
+    for k in range(1, 4):
+        window = tracker.search_window()
+        tracker.track(frames[k])
+        _, search, history = calls[-1]["args"]
+        assert torch.equal(search, tracker.preprocess(crop_image(frames[k], window)))
+        assert torch.equal(history, tracker.preprocess(crop_image(frames[k - 1], window)))
+
+
+def test_stored_history_is_the_previous_search_crop(tiny_antiuav: Path) -> None:
+    tracker, calls, _ = make_tracker("TEST.HISTORY_MODE=stored")
+    frames, box = frames_and_box(tiny_antiuav)
+    tracker.initialize(frames[0], {"init_bbox": box})
+    first_window = tracker.search_window()
+    for k in range(1, 5):
+        tracker.track(frames[k])
+    assert torch.equal(calls[0]["args"][2], tracker.preprocess(crop_image(frames[0], first_window)))
+    for previous, current in zip(calls, calls[1:]):
+        assert torch.equal(current["args"][2], previous["args"][1])
+
+
+def test_one_forward_per_frame_and_no_counterfactual(tiny_antiuav: Path) -> None:
+    tracker, calls, outputs = make_tracker()
+    frames, box = frames_and_box(tiny_antiuav)
+    tracker.initialize(frames[0], {"init_bbox": box})
+    results = [tracker.track(frame) for frame in frames[1:]]
+    assert len(calls) == len(frames) - 1
+    assert all(len(c["args"]) == 3 and "history_counterfactual" not in c["kwargs"] for c in calls)
+    assert all("motion_map_cf" not in out for out in outputs)
+    for result in results:
+        x, y, w, h = result["target_bbox"]
+        assert w > 0 and h > 0 and np.isfinite([x, y, w, h]).all()
+        assert 0.0 <= result["best_score"] <= 1.0
+
+
+def test_unknown_history_mode_names_the_key() -> None:
+    with pytest.raises(ConfigError, match="TEST.HISTORY_MODE"):
+        make_tracker("TEST.HISTORY_MODE=future")
