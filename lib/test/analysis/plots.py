@@ -3,7 +3,8 @@
 Files written into the report folder:
 
 - ``success.png``, ``precision.png``, ``norm_precision.png``: curves of all trackers, scores in the legend;
-- ``success_<ATT>.png``, ``precision_<ATT>.png``: the same per attribute;
+- ``success_<ATT>.png``, ``precision_<ATT>.png``: the same per attribute (attributes no scored sequence carries
+  are not plotted);
 - ``radar_auc.png``: per-attribute AUC of every tracker;
 - ``auc_diff_<tracker>.png``: per-sequence AUC difference of each tracker to the baseline;
 - ``center_error_<seq>.png``: centre error over time on one sequence, frames with an absent target shaded.
@@ -83,8 +84,11 @@ def _curve_set(scores: dict[str, SequenceScores], suffix: str, title_suffix: str
 
 
 def radar_figure(report: Report) -> Figure:
-    """Per-attribute AUC of every tracker on a polar chart (one closed polygon per tracker)."""
-    atts = list(report.groups)
+    """Per-attribute AUC of every tracker on a polar chart (one closed polygon per tracker).
+
+    Only attributes carried by at least one scored sequence are drawn.
+    """
+    atts = _carried(report)
     angles = np.linspace(0.0, 2.0 * np.pi, len(atts), endpoint=False)
     fig = Figure(figsize=(6.0, 6.0))
     ax = fig.add_subplot(projection="polar")
@@ -143,15 +147,20 @@ def center_error_figure(report: Report, sequence: str) -> Figure:
     return fig
 
 
+def _carried(report: Report) -> list[str]:
+    """Attributes carried by at least one scored sequence."""
+    return [att for att, seqs in report.groups.items() if seqs]
+
+
 def write_plots(report: Report, folder: Path, sequence: str | None = None) -> list[Path]:
     """Write every plot of the report into ``folder``; returns the files written."""
     overall = {n: r.overall for n, r in report.trackers.items()}
     written = _curve_set(overall, "", "", folder, with_norm=True)
-    for att, seqs in report.groups.items():
+    for att in _carried(report):
         scores = {n: r.attributes[att] for n, r in report.trackers.items()}
-        written += _curve_set(scores, f"_{att}", f" - {ATTRIBUTE_NAMES[att]} ({len(seqs)})", folder,
+        written += _curve_set(scores, f"_{att}", f" - {ATTRIBUTE_NAMES[att]} ({len(report.groups[att])})", folder,
                               with_norm=False)
-    if report.groups:
+    if _carried(report):
         written.append(save_figure(radar_figure(report), folder / "radar_auc.png"))
     for name in report.trackers:
         if report.baseline is not None and name != report.baseline:
