@@ -7,13 +7,15 @@
 
     python tracking/benchmark_model.py [--config vitb_256] [--runs 10] [--threads N]
 
-Prints a markdown table of median latencies. On a machine shared with other jobs use ``--threads 1``: with more
-threads than idle cores every parallel region waits for a preempted thread (milliseconds per operation).
+Prints a markdown table of median latencies; the variants are timed interleaved, run by run. On a machine shared
+with other jobs use ``--threads 1``: with more threads than idle cores every parallel region waits for a
+preempted thread (milliseconds per operation).
 """
 from __future__ import annotations
 
 import argparse
 import copy
+import functools
 
 import _init_paths  # noqa: F401
 
@@ -23,7 +25,7 @@ from torch import nn
 from lib.models.layers.attn import set_explicit_attention
 from lib.registry import get_script
 from lib.utils.errors import CmrError, ConfigError, run_cli
-from profile_model import median_latency_ms, model_inputs
+from profile_model import interleaved_latency_ms, model_inputs
 
 _CPU = torch.device("cpu")
 _TOLERANCE = 1e-4
@@ -67,26 +69,28 @@ def main() -> int:
     model = spec.build_model(cfg, training=False).eval()
     inputs = model_inputs(model, cfg.DATA.TEMPLATE.SIZE, cfg.DATA.SEARCH.SIZE, _CPU)
 
-    def timed(net: nn.Module, net_inputs: tuple) -> float:
-        return median_latency_ms(lambda: net(*net_inputs), _CPU, args.runs, args.warmup)
-
     with torch.inference_mode():
         fused_out = model(*inputs)
-        set_explicit_attention(model, True)
-        explicit_out = model(*inputs)
-        explicit_ms = timed(model, inputs)
-        set_explicit_attention(model, False)
+    explicit_model = copy.deepcopy(model)
+    set_explicit_attention(explicit_model, True)
+    with torch.inference_mode():
+        explicit_out = explicit_model(*inputs)
     diff = max_abs_diff(fused_out, explicit_out)
     if diff > _TOLERANCE:
         raise CmrError(f"fused and explicit attention disagree: max abs diff {diff:.2e} > {_TOLERANCE:g}")
-    fused_ms = timed(model, inputs)
     bf16_model = copy.deepcopy(model).to(torch.bfloat16)
-    bf16_ms = timed(bf16_model, tuple(t.to(torch.bfloat16) for t in inputs))
-
+    bf16_inputs = tuple(t.to(torch.bfloat16) for t in inputs)
     tokens = torch.randn(1, fused_out["backbone_feat"].shape[1], model.backbone.embed_dim)
-    encoder = Encoder(model.backbone)
-    enc_fp32_ms = timed(encoder, (tokens,))
-    enc_bf16_ms = timed(Encoder(bf16_model.backbone), (tokens.to(torch.bfloat16),))
+    encoder, bf16_encoder = Encoder(model.backbone), Encoder(bf16_model.backbone)
+    ms = interleaved_latency_ms({
+        "explicit": functools.partial(explicit_model, *inputs),
+        "fused": functools.partial(model, *inputs),
+        "bf16": functools.partial(bf16_model, *bf16_inputs),
+        "enc_fp32": functools.partial(encoder, tokens),
+        "enc_bf16": functools.partial(bf16_encoder, tokens.to(torch.bfloat16)),
+    }, _CPU, args.runs, args.warmup)
+    explicit_ms, fused_ms, bf16_ms, enc_fp32_ms, enc_bf16_ms = (
+        ms[k] for k in ("explicit", "fused", "bf16", "enc_fp32", "enc_bf16"))
 
     print(f"{args.config}, batch 1, {torch.get_num_threads()} CPU threads, median of {args.runs} runs; "
           f"fused vs explicit attention: max abs diff {diff:.2e}")

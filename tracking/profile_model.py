@@ -4,9 +4,10 @@
 
 MACs are counted two ways: (a) every operation, with ``torch.utils.flop_counter.FlopCounterMode`` (MACs =
 FLOPs / 2, so attention products count too; the counter does not see the fused CPU attention kernel, so the
-attention layers are switched to their explicit, mathematically equal form while counting), and (b) only the ``nn.Conv2d`` / ``nn.Linear`` layers, the convention
-of published tracker tables (OSTrack-256: 29.1 G). Latency is the median forward time over ``--runs`` runs after
-``--warmup`` runs, batch 1, under ``torch.inference_mode``; ``bf16`` / ``fp16`` cast the network and inputs.
+attention layers are switched to their explicit, mathematically equal form while counting), and (b) only the
+``nn.Conv2d`` / ``nn.Linear`` layers, the convention of published tracker tables (OSTrack-256: 29.1 G). Latency
+is the median forward time over ``--runs`` runs after ``--warmup`` runs (the precisions interleaved run by run),
+batch 1, under ``torch.inference_mode``; ``bf16`` / ``fp16`` cast the network and inputs.
 
 Inputs: a template (1, 3, DATA.TEMPLATE.SIZE^2) and a search image (1, 3, DATA.SEARCH.SIZE^2). A network that
 needs more inputs defines ``profile_inputs(template, search) -> tuple``; its result is passed as ``model(*inputs)``.
@@ -14,6 +15,8 @@ needs more inputs defines ``profile_inputs(template, search) -> tuple``; its res
 from __future__ import annotations
 
 import argparse
+import copy
+import functools
 import statistics
 import time
 from typing import Callable
@@ -83,22 +86,27 @@ def macs_conv_linear(model: nn.Module, inputs: tuple) -> int:
     return total[0]
 
 
-def median_latency_ms(forward: Callable[[], object], device: torch.device, runs: int, warmup: int) -> float:
-    """Median wall time of ``forward()`` in milliseconds over ``runs`` calls after ``warmup`` calls."""
+def interleaved_latency_ms(forwards: dict[str, Callable[[], object]], device: torch.device, runs: int,
+                           warmup: int) -> dict[str, float]:
+    """Median wall time (ms) of each ``forwards`` entry over ``runs`` rounds after ``warmup`` rounds.
+
+    Each round calls every entry once, so that a varying load on a shared machine affects all entries alike.
+    """
     def sync() -> None:
         if device.type == "cuda":
             torch.cuda.synchronize(device)
 
-    times = []
+    times: dict[str, list[float]] = {name: [] for name in forwards}
     with torch.inference_mode():
-        for i in range(warmup + runs):
-            sync()
-            start = time.perf_counter()
-            forward()
-            sync()
-            if i >= warmup:
-                times.append((time.perf_counter() - start) * 1000.0)
-    return statistics.median(times)
+        for round_index in range(warmup + runs):
+            for name, forward in forwards.items():
+                sync()
+                start = time.perf_counter()
+                forward()
+                sync()
+                if round_index >= warmup:
+                    times[name].append((time.perf_counter() - start) * 1000.0)
+    return {name: statistics.median(values) for name, values in times.items()}
 
 
 def parse_args() -> argparse.Namespace:
@@ -135,11 +143,12 @@ def main() -> int:
     print(f"parameters: {count_parameters(model) / 1e6:.2f} M")
     print(f"MACs, all operations (FlopCounterMode): {macs_all_ops(model, inputs) / 1e9:.2f} G")
     print(f"MACs, conv/linear layers only: {macs_conv_linear(model, inputs) / 1e9:.2f} G")
+    forwards = {}
     for name in args.precision:
-        dtype = DTYPES[name]
-        net = model.to(dtype)
-        typed = model_inputs(net, *sizes, device, dtype)
-        latency = median_latency_ms(lambda: net(*typed), device, args.runs, args.warmup)
+        net = model if name == "fp32" else copy.deepcopy(model).to(DTYPES[name])
+        typed = model_inputs(net, *sizes, device, DTYPES[name])
+        forwards[name] = functools.partial(net, *typed)
+    for name, latency in interleaved_latency_ms(forwards, device, args.runs, args.warmup).items():
         print(f"latency {name}: {latency:.1f} ms (median of {args.runs})")
     return 0
 
