@@ -48,6 +48,10 @@ class CMRTrack(OSTrack):
         diff = self.difference(search, history)
         return diff, self.motion_encoder(diff, (self.feat_sz_s, self.feat_sz_s))
 
+    def profile_inputs(self, template: torch.Tensor, search: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """Inputs of one tracking step for ``tracking/profile_model.py``: a history crop beside the search crop."""
+        return template, search, search.roll(shifts=1, dims=-1)
+
     def forward(self, template: torch.Tensor, search: torch.Tensor, history: torch.Tensor,
                 history_counterfactual: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """Everything :class:`OSTrack` returns, with ``score_map`` the final map ``S_final``, plus
