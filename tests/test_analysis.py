@@ -288,7 +288,7 @@ def test_attribute_filtering_and_deltas():
     assert good.overall.sa == pytest.approx(1.0)
     assert report.trackers["base"].overall.sa == 0.0  # boxes far away, and a box where the target is absent
     assert report.trackers["base"].sequences["s3"].success[0] == pytest.approx(1 / 3)
-    delta = report.delta("good", good.overall)
+    delta = report.delta(good.overall)
     assert delta["auc"] == pytest.approx(good.overall.auc - report.trackers["base"].overall.auc)
     assert good.overall_fps == pytest.approx(10.0) and report.trackers["base"].overall_fps is None
     np.testing.assert_allclose(report.auc_differences("good"),

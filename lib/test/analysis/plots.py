@@ -95,6 +95,7 @@ def radar_figure(report: Report) -> Figure:
     for name, rep in report.trackers.items():
         values = np.array([rep.attributes[a].auc for a in atts])
         ax.plot(np.append(angles, angles[0]), np.append(values, values[0]), linewidth=2, label=name)
+    ax.set_ylim(0.0, 1.0)
     ax.set_xticks(angles)
     ax.set_xticklabels([f"{a} ({len(report.groups[a])})" for a in atts])
     ax.set_title("AUC per attribute")

@@ -106,7 +106,7 @@ class Report:
     labels: dict[str, SequenceLabels] = field(default_factory=dict)
     predictions: dict[str, dict[str, Prediction]] = field(default_factory=dict)
 
-    def delta(self, name: str, scores: SequenceScores, attribute: str | None = None) -> dict[str, float] | None:
+    def delta(self, scores: SequenceScores, attribute: str | None = None) -> dict[str, float] | None:
         """``scores - baseline`` for each metric (overall, or on ``attribute``); None without a baseline."""
         if self.baseline is None:
             return None
@@ -130,7 +130,7 @@ class Report:
         rows = []
         for name, rep in self.trackers.items():
             row = [name, *[_pct(metric(rep.overall, k)) for k in METRICS]]
-            row += _delta_cells(self.delta(name, rep.overall), name == self.baseline, METRICS)
+            row += _delta_cells(self.delta(rep.overall), name == self.baseline, METRICS)
             row += [_num(rep.overall_fps, 1), str(len(rep.sequences))]
             rows.append(row)
         return markdown_table(header, rows)
@@ -145,19 +145,22 @@ class Report:
         for name, rep in self.trackers.items():
             scores = rep.attributes[attribute]
             row = [name, *[_pct(metric(scores, k)) for k in METRICS]]
-            row += _delta_cells(self.delta(name, scores, attribute), name == self.baseline, ("auc",))
+            row += _delta_cells(self.delta(scores, attribute), name == self.baseline, ("auc",))
             rows.append(row + [count])
         return markdown_table(header, rows)
 
     def to_markdown(self) -> str:
-        """The main table followed by one table per attribute."""
+        """The main table followed by one table per attribute carried by at least one scored sequence."""
         parts = [f"## {self.dataset}: {len(self.sequence_names)} sequences"
                  + (f", baseline {self.baseline}" if self.baseline else ""), "", self.main_table()]
         if self.left_out:
             parts += ["", "Left out: " + ", ".join(sorted(self.left_out))]
-        for att in self.groups:
+        for att in (a for a, seqs in self.groups.items() if seqs):
             parts += ["", f"### {att} ({ATTRIBUTE_NAMES[att]}), {len(self.groups[att])} sequences", "",
                       self.attribute_table(att)]
+        absent = [a for a, seqs in self.groups.items() if not seqs]
+        if absent:
+            parts += ["", "No scored sequence carries: " + ", ".join(absent)]
         return "\n".join(parts) + "\n"
 
     def to_json(self) -> dict[str, Any]:
@@ -167,9 +170,9 @@ class Report:
             trackers[name] = {
                 "overall": {**_scores_json(rep.overall), "fps": rep.overall_fps,
                             "num_sequences": len(rep.sequences),
-                            "delta": _clean(self.delta(name, rep.overall))},
+                            "delta": _clean(self.delta(rep.overall))},
                 "attributes": {att: {**_scores_json(s), "num_sequences": len(self.groups[att]),
-                                     "delta": _clean(self.delta(name, s, att))}
+                                     "delta": _clean(self.delta(s, att))}
                                for att, s in rep.attributes.items()},
                 "sequences": {seq: {**_scores_json(s), "fps": rep.fps[seq]} for seq, s in rep.sequences.items()},
             }
@@ -221,7 +224,10 @@ def _delta_cells(delta: dict[str, float] | None, is_baseline: bool, keys: Iterab
 def markdown_table(header: list[str], rows: list[list[str]]) -> str:
     """A Markdown table with columns padded to equal width."""
     widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
-    line = lambda cells: "| " + " | ".join(str(c).ljust(w) for c, w in zip(cells, widths)) + " |"  # noqa: E731
+
+    def line(cells: list[str]) -> str:
+        return "| " + " | ".join(str(c).ljust(w) for c, w in zip(cells, widths)) + " |"
+
     return "\n".join([line(header), "|" + "|".join("-" * (w + 2) for w in widths) + "|", *map(line, rows)])
 
 
