@@ -43,16 +43,6 @@ class CameraPath:
         """World points ``(N, 2)`` that the jitter-free camera shows at image points ``image`` ``(N, 2)``."""
         return self.smooth + (image - IMAGE_CENTRE) / self.zoom[:, None]
 
-    def inverse_affine(self, frame: int, scale: float = 1.0) -> np.ndarray:
-        """(2, 3) float32 matrix mapping image px of ``frame`` to world px (``cv2.WARP_INVERSE_MAP``).
-
-        ``scale`` < 1 gives the matrix for an image and world both downscaled by ``scale``.
-        """
-        z = float(self.zoom[frame])
-        cx, cy = self.centre[frame]
-        return np.array([[1.0 / z, 0.0, scale * (cx - IMAGE_CENTRE[0] / z)],
-                         [0.0, 1.0 / z, scale * (cy - IMAGE_CENTRE[1] / z)]], dtype=np.float32)
-
 
 def smooth_noise(rng: np.random.Generator, n: int, correlation: float, size: int = 1) -> np.ndarray:
     """(n, size) AR(1) noise with unit stationary std and lag-1 correlation ``correlation``."""
