@@ -22,10 +22,11 @@ from torch import nn
 from conftest import write_tiny_sequence
 from lib.models.layers.head import CenterPredictor
 from lib.registry import REPO_ROOT, get_script
+from lib.test.analysis.results_io import read_result_file
 from lib.test.evaluation.datasets import get_dataset
 from lib.test.evaluation.running import run_dataset, worker_device
 from lib.test.evaluation.tracker import Tracker, track_sequence
-from lib.test.parameter import TrackerParams, build_parameters
+from lib.test.parameter import build_parameters
 from lib.test.parameter.ostrack import parameters
 from lib.test.tracker.basetracker import clip_box
 from lib.test.tracker.data_utils import Preprocessor
@@ -205,6 +206,8 @@ def test_sequence_names_cannot_leave_the_results_folder(checkpoint: Path, tmp_pa
         with pytest.raises(DataError, match="invalid sequence name"):
             tracker_def.result_paths(bad)
     assert not (tmp_path / "test" / "tracking_results" / "ostrack" / CONFIG / "evil.txt").exists()
+    swept = Tracker(tracker_def.params, "antiuav410_test", save_dir=tmp_path, run_id=3)
+    assert swept.results_dir == tmp_path.resolve() / "test/tracking_results/ostrack/vit_tiny_synth_003/antiuav410_test"
 
 
 def test_results_are_never_half_written(tiny_antiuav: Path, checkpoint: Path, tmp_path: Path, monkeypatch) -> None:
@@ -234,10 +237,14 @@ def test_corrupt_frame_fails_only_its_sequence(tmp_path: Path, checkpoint: Path)
 
 def test_parallel_workers_match_sequential_run(tiny_antiuav: Path, checkpoint: Path, tmp_path: Path) -> None:
     sequences = get_dataset("antiuav410_test", root=tiny_antiuav)
-    torch.set_num_threads(1)
     serial = real_tracker_def(checkpoint, tmp_path / "serial")
     parallel = real_tracker_def(checkpoint, tmp_path / "parallel")
-    assert run_dataset(sequences, serial, threads=0).completed == ["seq_000", "seq_001"]
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as in the workers, so that both runs do the same arithmetic
+    try:
+        assert run_dataset(sequences, serial, threads=0).completed == ["seq_000", "seq_001"]
+    finally:
+        torch.set_num_threads(threads)
     summary = run_dataset(sequences, parallel, threads=2)
     assert sorted(summary.completed) == ["seq_000", "seq_001"] and not summary.failed
     for seq in sequences:
@@ -270,6 +277,8 @@ def test_command_writes_results_selects_and_resumes(tiny_antiuav: Path, checkpoi
     assert (folder / "seq_000.txt").stat().st_mtime_ns == stamp
     res, times = read_results(folder, "seq_001")
     assert len(res) == len(times) == 12
+    prediction = read_result_file(folder / "seq_001.txt", num_frames=12)  # the toolkit reads them back
+    assert prediction.present.all() and np.allclose(prediction.boxes, res) and prediction.fps is not None
 
 
 def test_command_reports_missing_checkpoint_in_one_line(tiny_antiuav: Path, tmp_path: Path) -> None:

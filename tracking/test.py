@@ -2,11 +2,13 @@
 
     python tracking/test.py ostrack vitb_256 --dataset antiuav410_test [--threads N] [--num_gpus G]
         [--sequence S] [--checkpoint PATH] [--precision fp32|bf16|fp16] [--device cpu|cuda]
-        [--cfg-options KEY=VALUE ...] [--save_dir DIR] [--dataset_root DIR]
+        [--cfg-options KEY=VALUE ...] [--save_dir DIR] [--dataset_root DIR] [--run_id K]
 
-Results go to ``<save_dir>/test/tracking_results/<script>/<config>/<dataset>/`` (see
-:mod:`lib.test.evaluation.tracker`); sequences with complete results are skipped, so a rerun resumes. The exit
-status is 1 when a sequence failed, 2 on a bad argument, config, dataset or checkpoint.
+Results go to ``<save_dir>/test/tracking_results/<script>/<config>[_<K:03d>]/<dataset>/`` (see
+:mod:`lib.test.evaluation.tracker`); sequences with complete results are skipped, so a rerun resumes (give each
+``--cfg-options`` setting of a sweep its own ``--run_id``). The tracker starts at each sequence's first labelled
+frame; earlier frames are written as ``[]``. The exit status is 1 when a sequence failed, 2 on a bad argument,
+config, dataset or checkpoint.
 """
 import argparse
 import logging
@@ -42,6 +44,7 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--device", default=None, choices=["cpu", "cuda"], help="default: cuda when available")
     parser.add_argument("--cfg-options", nargs="+", default=None, metavar="KEY=VALUE", help="config overrides")
     parser.add_argument("--save_dir", default=None, help="output root (default: from local.py)")
+    parser.add_argument("--run_id", type=int, default=None, help="results folder <config>_<run_id:03d>")
     return parser.parse_args()
 
 
@@ -54,15 +57,15 @@ def check_writable(folder: Path) -> None:
 
 def main() -> int:
     args = parse_args()
-    if args.threads < 0 or args.num_gpus < 1:
-        raise ConfigError("--threads must be >= 0 and --num_gpus >= 1")
+    if args.threads < 0 or args.num_gpus < 1 or (args.run_id is not None and args.run_id < 0):
+        raise ConfigError("--threads and --run_id must be >= 0, --num_gpus >= 1")
     params = get_script(args.script).parameters_fn()(args.config, cfg_options=args.cfg_options,
                                                      checkpoint=args.checkpoint, device=args.device,
                                                      precision=args.precision, save_dir=args.save_dir)
     if not params.checkpoint.is_file():
         raise CheckpointError(f"{params.checkpoint}: checkpoint file not found (train first or pass --checkpoint)")
     sequences = get_dataset(args.dataset, root=args.dataset_root, sequences=[args.sequence] if args.sequence else None)
-    tracker_def = Tracker(params, args.dataset, save_dir=args.save_dir)
+    tracker_def = Tracker(params, args.dataset, save_dir=args.save_dir, run_id=args.run_id)
     check_writable(tracker_def.results_dir)
     logger.info("%s %s on %s (%d sequences, %s, %s) -> %s", params.script, params.config_name, args.dataset,
                 len(sequences), params.device, params.precision, tracker_def.results_dir)

@@ -101,13 +101,17 @@ class Tracker:
         params: test parameters (script, config, checkpoint, device, precision).
         dataset_name: dataset name, the last folder of the results path.
         save_dir: root of ``test/tracking_results``; default ``env_settings().save_dir``.
+        run_id: as pytracking, results of run ``k`` go to ``<config>_<k:03d>`` (e.g. one folder per
+            ``--cfg-options`` setting of a sweep); None: ``<config>``.
     """
 
-    def __init__(self, params: TrackerParams, dataset_name: str, save_dir: str | Path | None = None) -> None:
+    def __init__(self, params: TrackerParams, dataset_name: str, save_dir: str | Path | None = None,
+                 run_id: int | None = None) -> None:
         self.params = params
         self.dataset_name = dataset_name
         root = env_settings().save_dir if save_dir is None else Path(save_dir)
-        self.results_dir = (root / "test" / "tracking_results" / params.script / config_label(params.config_name)
+        config = config_label(params.config_name) + ("" if run_id is None else f"_{run_id:03d}")
+        self.results_dir = (root / "test" / "tracking_results" / params.script / config
                             / check_sequence_name(dataset_name, "--dataset")).resolve()
 
     def create_tracker(self, device: str | None = None) -> BaseTracker:
