@@ -36,6 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="leave out sequences whose result is missing, malformed or of the wrong length")
     parser.add_argument("--sequence", default=None, help="also plot the centre error over time of this sequence")
     parser.add_argument("--xyxy", action="store_true", help="result boxes are corners [x1, y1, x2, y2]")
+    parser.add_argument("--save_dir", default=None,
+                        help="the --save_dir of train.py/test.py (default: env_settings().save_dir)")
     parser.add_argument("--dataset_root", default=None, help="dataset root replacing the one in env_settings()")
     parser.add_argument("--att_dir", default=None, help="folder of <seq>.txt attribute files (annos/<split>/att)")
     return parser
@@ -43,7 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main() -> int:
     args = build_parser().parse_args()
-    sources = [parse_tracker(t, args.dataset) for t in args.trackers] + [parse_results(r) for r in args.results]
+    save_dir = Path(args.save_dir) if args.save_dir else env_settings().save_dir
+    sources = [parse_tracker(t, args.dataset, save_dir) for t in args.trackers] + [parse_results(r) for r in args.results]
     if not sources:
         raise ConfigError("give at least one tracker (--trackers SCRIPT:CONFIG or --results NAME=DIR)")
     baseline = args.baseline if args.baseline is not None else sources[0].name
@@ -52,8 +55,7 @@ def main() -> int:
                                allow_missing=args.allow_missing, att_dir=args.att_dir, dataset=args.dataset)
     for seq, reason in report.left_out.items():
         LOG.warning("left out %s: %s", seq, reason)
-    report_dir = Path(args.report_dir) if args.report_dir else env_settings().save_dir / "test" / "analysis" / \
-        args.dataset
+    report_dir = Path(args.report_dir) if args.report_dir else save_dir / "test" / "analysis" / args.dataset
     written = write_report(report, report_dir, args.sequence)
     print(report.to_markdown())
     print(f"wrote {len(written)} files to {report_dir}")

@@ -154,17 +154,21 @@ def read_result_file(path: str | Path, num_frames: int | None = None, xyxy: bool
     return Prediction(boxes=boxes, present=present, times=times)
 
 
-def tracker_dir(script: str, config: str, dataset: str) -> Path:
-    """``<results_dir>/<script>/<config>/<dataset>``."""
-    return env_settings().results_dir / script / config / dataset
+def tracker_dir(script: str, config: str, dataset: str, save_dir: str | Path | None = None) -> Path:
+    """``<save_dir>/test/tracking_results/<script>/<config>/<dataset>`` (``save_dir`` from env_settings() by
+    default), where tracking/test.py writes."""
+    results = env_settings().results_dir if save_dir is None else Path(save_dir) / "test" / "tracking_results"
+    return results / script / config / dataset
 
 
-def parse_tracker(spec: str, dataset: str) -> TrackerSource:
-    """``script:config`` -> the standard results folder of that tracker on ``dataset``."""
+def parse_tracker(spec: str, dataset: str, save_dir: str | Path | None = None) -> TrackerSource:
+    """``script:config`` -> the standard results folder of that tracker on ``dataset``; the config may be nested
+    (``cmrtrack:ablations/no_counterfactual``)."""
     script, sep, config = spec.partition(":")
-    if not sep or not _SAFE.match(script) or not _SAFE.match(config) or ".." in spec:
+    parts = config.split("/")
+    if not sep or not _SAFE.match(script) or not all(_SAFE.match(p) for p in parts) or ".." in spec:
         raise ConfigError(f"--trackers: {spec!r} must be script:config, e.g. ostrack:vitb_256")
-    return TrackerSource(spec, tracker_dir(script, config, dataset))
+    return TrackerSource(spec, tracker_dir(script, config, dataset, save_dir))
 
 
 def parse_results(spec: str) -> TrackerSource:
