@@ -93,11 +93,11 @@ def _shakes(rng: np.random.Generator, n: int, count: int) -> np.ndarray:
 
 
 def _staged_pans(rng: np.random.Generator, n: int, windows: list[slice]) -> np.ndarray:
-    """(n, 2) extra camera travel: a 3-6 px/frame mostly horizontal pan over each window (+-6 frames)."""
+    """(n, 2) extra camera travel: a 3-6 px/frame mostly horizontal pan over each window (+-24 frames)."""
     velocity = np.zeros((n, 2))
     for window in windows:
         angle = rng.uniform(-0.4, 0.4) + np.pi * rng.integers(2)
-        profile = raised_cosine(n, max(0, window.start - 10), 4, window.stop - window.start + 12)
+        profile = raised_cosine(n, max(0, window.start - 28), 4, window.stop - window.start + 48)
         velocity += rng.uniform(3.0, 6.0) * profile[:, None] * np.array([np.cos(angle), np.sin(angle)])
     return np.cumsum(velocity, axis=0)
 

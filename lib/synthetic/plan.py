@@ -18,7 +18,7 @@ SCENE_KINDS = ("sky", "treeline", "buildings")
 # Size groups: (cumulative share of sequences, class boundary in sqrt(area) px that the size path sweeps across,
 # range of boundary / lowest size, range of highest size / boundary). Ratios stay below the SV threshold.
 SIZE_GROUPS = ((0.25, 10.0, (1.2, 1.4), (1.2, 1.5)),
-               (0.70, 20.0, (1.1, 1.25), (1.6, 1.85)),
+               (0.70, 20.0, (1.1, 1.2), (1.7, 1.95)),
                (1.0, 40.0, (1.15, 1.3), (1.3, 1.5)))
 # Share of sequences with each intent (close to the Anti-UAV410 attribute shares they produce).
 INTENT_SHARES = {"sv": 0.20, "tc": 0.62, "ov": 0.20, "oc": 0.10, "fm": 0.45, "dbc": 0.18}

@@ -99,7 +99,7 @@ def _target(rng: np.random.Generator, plan: SequencePlan, camera: CameraPath, da
     region = tgt.motion_region(plan.scene, float(size.max()))
     path = tgt.smooth_path(rng, n, plan.target_speed, region, tgt.place_dashes(rng, n, dashes))
     if plan.ov:
-        path = tgt.add_exits(rng, path, size, _event_count(n), plan.jitter, hidden)
+        path = tgt.add_exits(rng, path, _event_count(n), plan.jitter, hidden)
     return tgt.TargetState(path=path, size=size, contrast=tgt.contrast_path(rng, n, plan.tc),
                            yaw=tgt.yaw_path(rng, n))
 
@@ -127,6 +127,21 @@ def _fits_inside(image: np.ndarray, size: np.ndarray) -> bool:
     return bool((low >= 0).all() and (high[:, 0] < IMAGE_WIDTH).all() and (high[:, 1] < IMAGE_HEIGHT).all())
 
 
+def _contained_occluder(rng: np.random.Generator, scene: str, ground: Ground | None, world: np.ndarray,
+                        world_size: np.ndarray, window: slice) -> Shape | None:
+    """An occluder over the ``window`` boxes that hides no frame more than 20 frames away from the window.
+
+    A tower (ground scenes) is tried first, then a cloud bank; None if both would hide the target elsewhere.
+    """
+    away = np.ones(len(world), dtype=bool)
+    away[max(0, window.start - 20):window.stop + 20] = False
+    for kind in dict.fromkeys((scene, "sky")):
+        occluder = staged_occluder(rng, kind, ground, world[window], world_size[window])
+        if not (covered_fraction([occluder], world[away], world_size[away]) >= OCCLUDED_SHARE).any():
+            return occluder
+    return None
+
+
 def _layout(rng: np.random.Generator, plan: SequencePlan, camera: CameraPath, state: tgt.TargetState,
             world: np.ndarray, hidden: list[slice]) -> tuple[Ground | None, SceneLayout]:
     """Ground, structures clear of the path, and an occluder over each hiding window the target is inside."""
@@ -141,9 +156,12 @@ def _layout(rng: np.random.Generator, plan: SequencePlan, camera: CameraPath, st
     occluders = []
     image = state.path + camera.jitter
     for window in hidden:
-        if _fits_inside(image[window], state.size[window]):
+        if not _fits_inside(image[window], state.size[window]):
+            continue
+        occluder = _contained_occluder(rng, plan.scene, ground, world, world_size, window)
+        if occluder is not None:
             occluders.append(len(shapes))
-            shapes.append(staged_occluder(rng, plan.scene, ground, world[window], world_size[window]))
+            shapes.append(occluder)
     return ground, SceneLayout(kind=plan.scene, shapes=shapes, occluders=occluders, view=view)
 
 

@@ -15,6 +15,7 @@ from lib.synthetic.camera import raised_cosine, smooth_noise
 from lib.synthetic.plan import IMAGE_HEIGHT, IMAGE_WIDTH, SequencePlan
 
 SIZE_FLICKER = 0.016  # per-frame log std of w and h (apparent size flicker of a warm blob)
+SWEEP_SKEW = 0.7  # < 1: a size sweep lingers near its upper end
 
 
 @dataclass(frozen=True)
@@ -44,8 +45,8 @@ class Excursion:
 
 
 def absence_length(rng: np.random.Generator) -> int:
-    """Length of one staged absence in frames (log-normal, median 10, clipped to 4..30)."""
-    return int(np.clip(rng.lognormal(np.log(10.0), 0.5), 4, 30))
+    """Length of one staged absence in frames (log-normal, median 12, clipped to 4..30)."""
+    return int(np.clip(rng.lognormal(np.log(12.0), 0.5), 4, 30))
 
 
 def motion_region(scene: str, size: float) -> np.ndarray:
@@ -65,7 +66,7 @@ def size_path(rng: np.random.Generator, plan: SequencePlan, zoom: np.ndarray) ->
         fraction = fraction if rng.random() < 0.5 else 1.0 - fraction
     else:
         phase = np.pi * rng.integers(2) + rng.uniform(-0.3, 0.3)
-        fraction = 0.5 + 0.5 * np.cos(phase + 2.0 * np.pi * rng.uniform(0.5, 1.5) * t)
+        fraction = (0.5 + 0.5 * np.cos(phase + 2.0 * np.pi * rng.uniform(0.5, 1.5) * t)) ** SWEEP_SKEW
     side = np.exp(lo + (hi - lo) * fraction) * zoom
     log_aspect = np.log(rng.uniform(1.05, 1.5)) + 0.12 * smooth_noise(rng, n, 0.97)[:, 0]
     flicker = SIZE_FLICKER * rng.standard_normal((n, 2))
@@ -152,11 +153,12 @@ def _exit_start(rng: np.random.Generator, n: int, length: int, avoid: list[slice
     return int(rng.choice(starts)) if starts else None
 
 
-def add_exits(rng: np.random.Generator, path: np.ndarray, size: np.ndarray, count: int, jitter: float,
+def add_exits(rng: np.random.Generator, path: np.ndarray, count: int, jitter: float,
               avoid: list[slice]) -> np.ndarray:
     """Push the path out of the frame ``count`` times, clear of the ``avoid`` windows.
 
-    Each exit blends the path linearly (about 4-9 px/frame) into a point ``reach`` px beyond the nearest border,
+    Each exit blends the path linearly (about 4-9 px/frame) into a point just beyond the nearest border (by
+    2.5 jitter std + 4 px, so that the centre stays outside despite jitter),
     holds it there so that it is outside for about :func:`absence_length` frames, and blends back.
     """
     n = len(path)
@@ -164,7 +166,7 @@ def add_exits(rng: np.random.Generator, path: np.ndarray, size: np.ndarray, coun
     busy = list(avoid)
     for _ in range(count):
         speed = rng.uniform(4.0, 9.0)
-        reach = 0.5 * float(size.max()) + 3.0 * jitter + 6.0
+        reach = 2.5 * jitter + 4.0
         absent = absence_length(rng)
         hold = max(1, absent - int(2 * reach / speed))
         start = _exit_start(rng, n, hold + 40, busy)

@@ -1,0 +1,144 @@
+"""Writing a synthetic benchmark in the Anti-UAV410 layout, with resume and all-or-nothing sequences.
+
+``<out>/<split>/<seq>/000001.jpg ...`` (640x512, 3-channel grey JPEG), ``<out>/<split>/<seq>/IR_label.json`` and
+``<out>/<split>/att/<seq>.txt``. A sequence is rendered into a hidden temporary folder (``.tmp-<seq>``, ignored by
+:func:`lib.utils.antiuav_io.list_sequences`), its attribute file is written atomically, and the folder is renamed
+into place last: a sequence folder that exists is complete. On a rerun, complete sequences are kept and anything
+else is regenerated; every sequence depends only on (seed, split, index, frames), so the result is byte-identical.
+``<out>/synth_config.json`` records the arguments; a rerun with another seed or frame range is refused.
+"""
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from pathlib import Path
+from typing import Iterator
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from lib.synthetic.plan import FrameRange
+from lib.synthetic.render import SequenceRenderer
+from lib.synthetic.simulate import Simulation, sequence_name, simulate_sequence
+from lib.utils.antiuav_io import ATTRIBUTES, LABEL_FILE, check_sequence_name, format_attributes, read_label_file
+from lib.utils.errors import CmrError, DataError
+from lib.utils.io import atomic_write_json, atomic_write_text
+
+GENERATOR_VERSION = 1
+CONFIG_FILE = "synth_config.json"
+JPEG_QUALITY = 90
+_SPLIT_ITEM = re.compile(r"^([A-Za-z0-9][A-Za-z0-9_\-]*)=(\d+)$")
+
+
+def parse_splits(text: str) -> list[tuple[str, int]]:
+    """``"train=40,val=8"`` -> ``[("train", 40), ("val", 8)]``; bad syntax raises CmrError naming ``--splits``."""
+    splits = []
+    for item in text.split(","):
+        match = _SPLIT_ITEM.match(item.strip())
+        if not match:
+            raise CmrError(f"--splits: expected NAME=COUNT[,NAME=COUNT...], got {item.strip()!r} in {text!r}")
+        name, count = match.group(1), int(match.group(2))
+        if count <= 0 or name in dict(splits) or name == "att":
+            raise CmrError(f"--splits: {item.strip()!r} needs a positive count and a new name other than 'att'")
+        splits.append((check_sequence_name(name, "--splits"), count))
+    return splits
+
+
+def parse_frames(text: str) -> FrameRange:
+    """``"150"`` or ``"100:300"`` (inclusive) -> FrameRange; zero, negative or reversed raise CmrError."""
+    parts = text.split(":")
+    if len(parts) not in (1, 2) or not all(p.strip().isdigit() for p in parts):
+        raise CmrError(f"--frames: expected N or LO:HI (positive integers), got {text!r}")
+    lo, hi = int(parts[0]), int(parts[-1])
+    if lo < 2 or hi < lo:
+        raise CmrError(f"--frames: need at least 2 frames per sequence and LO <= HI, got {text!r}")
+    return FrameRange(lo, hi)
+
+
+def encode_frame(frame: np.ndarray) -> bytes:
+    """JPEG bytes of an (H, W, 3) uint8 frame (quality :data:`JPEG_QUALITY`)."""
+    ok, buffer = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+    if not ok:
+        raise CmrError("JPEG encoding failed")
+    return buffer.tobytes()
+
+
+def iter_sequence(seed: int, split: str, index: int, frames: FrameRange) -> Iterator[tuple[np.ndarray, int, list]]:
+    """Yield ``(frame, exist, gt_rect)`` per frame in memory: (H, W, 3) uint8, 0/1, ``[x, y, w, h]`` or ``[]``."""
+    sim = simulate_sequence(seed, split, index, frames)
+    labels = sim.label_json()
+    for frame, exist, rect in zip(SequenceRenderer(sim, seed, split, index), labels["exist"], labels["gt_rect"]):
+        yield frame, exist, rect
+
+
+def attribute_line(sim: Simulation) -> str:
+    """The attribute file content of a simulation."""
+    return format_attributes([sim.attributes[name] for name in ATTRIBUTES])
+
+
+def is_complete(seq_dir: Path, att_file: Path, num_frames: int) -> bool:
+    """Whether ``seq_dir`` holds ``num_frames`` frames and valid labels, and its attribute file exists."""
+    if not seq_dir.is_dir() or not att_file.is_file():
+        return False
+    frames = [seq_dir / f"{i + 1:06d}.jpg" for i in range(num_frames)]
+    if not all(p.is_file() for p in frames) or (seq_dir / f"{num_frames + 1:06d}.jpg").exists():
+        return False
+    try:
+        read_label_file(seq_dir / LABEL_FILE, num_frames=num_frames)
+    except DataError:
+        return False
+    return True
+
+
+def write_sequence(split_dir: Path, sim: Simulation, seed: int, split: str, index: int) -> None:
+    """Render and write the simulated sequence ``index`` of ``split`` (replacing an incomplete one)."""
+    final = split_dir / sim.name
+    temp = split_dir / f".tmp-{sim.name}"
+    shutil.rmtree(temp, ignore_errors=True)
+    temp.mkdir(parents=True)
+    for t, frame in enumerate(SequenceRenderer(sim, seed, split, index)):
+        (temp / f"{t + 1:06d}.jpg").write_bytes(encode_frame(frame))
+    (temp / LABEL_FILE).write_text(json.dumps(sim.label_json()))
+    atomic_write_text(split_dir / "att" / f"{sim.name}.txt", attribute_line(sim))
+    if final.exists():
+        shutil.rmtree(final)
+    temp.rename(final)
+
+
+def _check_config(out: Path, seed: int, frames: FrameRange) -> None:
+    """Write ``synth_config.json`` or check that an existing one matches; unwritable ``out`` raises CmrError."""
+    config = {"generator_version": GENERATOR_VERSION, "seed": seed, "frames": [frames.lo, frames.hi]}
+    path = out / CONFIG_FILE
+    try:
+        if path.is_file():
+            found = json.loads(path.read_text())
+            if found != config:
+                raise CmrError(f"{path}: output was generated with {found}, not {config}; use another --out")
+            return
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(path, config, indent=1)
+    except json.JSONDecodeError as err:
+        raise CmrError(f"{path}: malformed JSON ({err})") from err
+    except OSError as err:
+        raise CmrError(f"{out}: cannot write the output folder ({err.strerror or err})") from err
+
+
+def generate_dataset(out: str | Path, seed: int, splits: list[tuple[str, int]], frames: FrameRange,
+                     progress: bool = True) -> dict[str, int]:
+    """Write (or complete) the benchmark; returns ``{"written": n, "kept": m}``."""
+    out = Path(out)
+    _check_config(out, seed, frames)
+    jobs = [(split, index) for split, count in splits for index in range(count)]
+    counts = {"written": 0, "kept": 0}
+    for split, index in tqdm(jobs, desc="synthetic sequences", unit="seq", disable=not progress):
+        split_dir = out / split
+        name = sequence_name(split, index)
+        sim = simulate_sequence(seed, split, index, frames)
+        if is_complete(split_dir / name, split_dir / "att" / f"{name}.txt", sim.num_frames):
+            counts["kept"] += 1
+            continue
+        write_sequence(split_dir, sim, seed, split, index)
+        counts["written"] += 1
+    return counts
