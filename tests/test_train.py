@@ -282,6 +282,15 @@ def test_checkpoint_of_another_architecture_is_refused(uninterrupted: TrainSetti
         trainer.load_latest_checkpoint()
 
 
+def test_amp_training_step(data_root: Path, tmp_path: Path) -> None:
+    trainer = make_trainer(tiny_cfg("TRAIN.AMP=true"), data_root, tmp_path, 0)
+    assert trainer.dtype == (torch.bfloat16 if cpu_has_bf16() else None)
+    before = [p.detach().clone() for p in trainer.net.parameters()]
+    stats = trainer.step(fixed_batch(), training=True, iteration=1)
+    assert math.isfinite(stats["Loss/total"])
+    assert any(not torch.equal(a, b) for a, b in zip(before, trainer.net.parameters()))
+
+
 # ---------------------------------------------------------------- command line
 
 

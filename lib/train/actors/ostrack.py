@@ -21,7 +21,12 @@ class OSTrackActor(BaseActor):
     The loss is ``FOCAL_WEIGHT * location + GIOU_WEIGHT * giou + L1_WEIGHT * l1`` (TRAIN.* weights); the box
     losses are computed on positive samples only (0 when the batch has none), the focal loss on all samples, with
     an all-zero target map for negatives. Stats: ``Loss/total``, ``Loss/<term>`` for each term, and ``IoU``.
+
+    ``location_key`` names the output that the ``location`` focal loss supervises (a subclass whose final score
+    map is a fusion can point it at the appearance map and add its own terms in :meth:`loss_terms`).
     """
+
+    location_key = "score_map"
 
     def forward_pass(self, data: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """Network outputs on the batch's template and search crops."""
@@ -48,7 +53,7 @@ class OSTrackActor(BaseActor):
         terms = {
             "giou": (train.GIOU_WEIGHT, giou),
             "l1": (train.L1_WEIGHT, l1),
-            "location": (train.FOCAL_WEIGHT, focal_loss(out["score_map"], heatmap)),
+            "location": (train.FOCAL_WEIGHT, focal_loss(out[self.location_key], heatmap)),
         }
         return terms, {"IoU": float(iou)}
 
