@@ -9,6 +9,8 @@ from typing import Any, Callable, IO
 
 import torch
 
+FILE_MODE = 0o644  # mkstemp creates 0600 files; written results and checkpoints are readable like any other file
+
 
 def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> None:
     """Write ``path`` by calling ``write(fileobj)`` on a temporary file in the same folder, then renaming it.
@@ -23,6 +25,7 @@ def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) ->
             write(handle)
             handle.flush()
             os.fsync(handle.fileno())
+        os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

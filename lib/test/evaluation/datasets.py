@@ -59,9 +59,22 @@ class Sequence:
             yield read_frame(path)
 
 
+JPEG_END = b"\xff\xd9"
+
+
 def read_frame(path: Path) -> np.ndarray:
-    """Read an image as (H, W, 3) uint8; grey, 16-bit and 4-channel images are converted."""
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    """Read an image as (H, W, 3) uint8; grey, 16-bit and 4-channel images are converted.
+
+    A missing file, one OpenCV cannot decode, or a JPEG without its end-of-image marker (truncated: OpenCV would
+    decode it partly) raises DataError.
+    """
+    try:
+        raw = Path(path).read_bytes()
+    except OSError as err:
+        raise DataError(f"{path}: cannot read image ({err.strerror or err})") from err
+    if Path(path).suffix.lower() in (".jpg", ".jpeg") and not raw.rstrip(b"\x00").endswith(JPEG_END):
+        raise DataError(f"{path}: truncated JPEG (no end-of-image marker)")
+    image = cv2.imdecode(np.frombuffer(raw, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
     if image is None:
         raise DataError(f"{path}: unreadable or corrupt image")
     if image.dtype == np.uint16:
