@@ -5,7 +5,7 @@
 :func:`lib.utils.antiuav_io.list_sequences`), its attribute file is written atomically, and the folder is renamed
 into place last: a sequence folder that exists is complete. On a rerun, complete sequences are kept and anything
 else is regenerated; every sequence depends only on (seed, split, index, frames), so the result is byte-identical.
-``<out>/synth_config.json`` records the arguments; a rerun with another seed or frame range is refused.
+Temporary folders left by an interrupted run are removed. ``<out>/synth_config.json`` records the arguments; a rerun with another seed or frame range is refused.
 """
 from __future__ import annotations
 
@@ -130,6 +130,9 @@ def generate_dataset(out: str | Path, seed: int, splits: list[tuple[str, int]], 
     """Write (or complete) the benchmark; returns ``{"written": n, "kept": m}``."""
     out = Path(out)
     _check_config(out, seed, frames)
+    for split, _ in splits:
+        for stale in (out / split).glob(".tmp-*"):
+            shutil.rmtree(stale, ignore_errors=True)
     jobs = [(split, index) for split, count in splits for index in range(count)]
     counts = {"written": 0, "kept": 0}
     for split, index in tqdm(jobs, desc="synthetic sequences", unit="seq", disable=not progress):

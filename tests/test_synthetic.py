@@ -1,0 +1,134 @@
+"""Synthetic benchmark: determinism, Anti-UAV410 layout, attribute rules, calibration, CLI errors, resume."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lib.synthetic import FrameRange, generate_dataset, iter_sequence, simulate_sequence
+from lib.synthetic.stats import CHECKS, compute_statistics, read_dataset
+from lib.synthetic.writer import CONFIG_FILE
+from lib.utils.antiuav_io import ATTRIBUTES, list_sequences, load_sequence, parse_labels, read_attributes
+from lib.utils.errors import CmrError
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "tracking" / "make_synthetic.py"
+SMALL = FrameRange(5, 5)
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def small_set(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("synth") / "a"
+    generate_dataset(out, 3, [("train", 2), ("test", 1)], SMALL, progress=False)
+    return out
+
+
+def test_same_seed_same_bytes(small_set: Path, tmp_path: Path) -> None:
+    generate_dataset(tmp_path / "b", 3, [("train", 2), ("test", 1)], SMALL, progress=False)
+    first, second = _files(small_set), _files(tmp_path / "b")
+    assert first == second and len(first) == 3 * (5 + 2) + 1
+    generate_dataset(tmp_path / "c", 4, [("train", 1)], SMALL, progress=False)
+    assert _files(tmp_path / "c")["train/synth_train_0000/000003.jpg"] != first["train/synth_train_0000/000003.jpg"]
+
+
+def test_layout_read_by_antiuav_io(small_set: Path) -> None:
+    names = list_sequences(small_set / "train")
+    assert names == ["synth_train_0000", "synth_train_0001"]
+    frames, labels = load_sequence(small_set / "train" / names[0])
+    assert [p.name for p in frames] == [f"{i:06d}.jpg" for i in range(1, 6)] and len(labels) == 5
+    sim = simulate_sequence(3, "train", 0, SMALL)
+    np.testing.assert_allclose(labels.boxes, np.round(sim.boxes, 2), atol=1e-6)
+    flags = read_attributes(small_set / "train" / "att" / f"{names[0]}.txt")
+    assert flags == sim.attributes and list(flags) == list(ATTRIBUTES)
+    import cv2
+    image = cv2.imread(str(frames[0]), cv2.IMREAD_UNCHANGED)
+    assert image.shape == (512, 640, 3) and image.dtype == np.uint8
+    assert np.abs(image[..., 0].astype(int) - image[..., 2]).max() <= 2
+
+
+def test_in_memory_api_matches_labels() -> None:
+    items = list(iter_sequence(3, "train", 0, SMALL))
+    sim = simulate_sequence(3, "train", 0, SMALL)
+    assert len(items) == 5 and all(f.shape == (512, 640, 3) and f.dtype == np.uint8 for f, _, _ in items)
+    assert [e for _, e, _ in items] == sim.label_json()["exist"]
+
+
+@pytest.fixture(scope="module")
+def simulated() -> list:
+    return [simulate_sequence(0, "train", i, FrameRange(150, 150)) for i in range(48)]
+
+
+def test_attributes_agree_with_labels(simulated: list) -> None:
+    ov = [s for s in simulated if s.attributes["OV"]]
+    oc = [s for s in simulated if s.attributes["OC"]]
+    assert ov and oc
+    for sim in simulated:
+        absent = ~sim.exist
+        assert sim.attributes["OV"] == bool((absent & sim.outside).any())
+        assert sim.attributes["OC"] == bool((absent & ~sim.outside).any())
+        centre = sim.image_centre
+        inside = (centre[:, 0] >= 0) & (centre[:, 0] < 640) & (centre[:, 1] >= 0) & (centre[:, 1] < 512)
+        assert np.array_equal(inside, ~sim.outside)
+        area = sim.boxes[sim.exist, 2] * sim.boxes[sim.exist, 3]
+        shares = [np.mean(area < 100), np.mean((area >= 100) & (area < 400)), np.mean((area >= 400) & (area < 1600)),
+                  np.mean(area >= 1600)]
+        assert [sim.attributes[k] for k in ("TS", "SS", "MS", "NS")] == [bool(v >= 0.10) for v in shares]
+        assert np.all(sim.boxes[~sim.exist] == 0)
+        assert np.all(sim.boxes[sim.exist, :2] >= 0) and np.all(sim.boxes[sim.exist, 2:] > 0)
+        assert np.all(sim.boxes[sim.exist, 0] + sim.boxes[sim.exist, 2] <= 640 + 1e-6)
+
+
+def test_statistics_within_tolerances(simulated: list) -> None:
+    labels = [parse_labels(s.label_json(), s.name) for s in simulated]
+    stats = compute_statistics(labels, [s.attributes for s in simulated])
+    failed = [(c.key, stats[c.key]) for c in CHECKS if c.passes(stats[c.key]) is False]
+    assert not failed
+    assert sum(c.passes(stats[c.key]) is True for c in CHECKS) == 17
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("args", [("--frames", "0"), ("--splits", "train=x"), ("--frames", "9:3")])
+def test_bad_arguments_one_line_error(args: tuple[str, ...], tmp_path: Path) -> None:
+    result = _run("--out", str(tmp_path / "o"), *args)
+    assert result.returncode != 0 and result.stderr.startswith("error: ") and result.stderr.count("\n") == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_unwritable_output_and_stats_cli(small_set: Path, tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    result = _run("--out", str(blocker / "sub"), "--splits", "t=1", "--frames", "3", "--no-progress")
+    assert result.returncode != 0 and result.stderr.startswith("error: ") and result.stderr.count("\n") == 1
+    result = _run("--stats", str(small_set))
+    assert result.returncode == 0 and "attribute share TC" in result.stdout and "3 sequences" in result.stdout
+
+
+def test_resume_keeps_complete_and_replaces_incomplete(small_set: Path, tmp_path: Path) -> None:
+    out = tmp_path / "r"
+    generate_dataset(out, 3, [("train", 2), ("test", 1)], SMALL, progress=False)
+    reference = _files(out)
+    kept = out / "train" / "synth_train_0000" / "000001.jpg"
+    inode = kept.stat().st_ino
+    (out / "train" / "synth_train_0001" / "000004.jpg").unlink()
+    (out / "train" / ".tmp-synth_train_0002").mkdir()
+    counts = generate_dataset(out, 3, [("train", 2), ("test", 1)], SMALL, progress=False)
+    assert counts == {"written": 1, "kept": 2}
+    assert kept.stat().st_ino == inode
+    assert _files(out) == reference
+    with pytest.raises(CmrError, match=CONFIG_FILE):
+        generate_dataset(out, 4, [("train", 1)], SMALL, progress=False)
+
+
+def test_read_dataset_one_split(small_set: Path) -> None:
+    labels, attributes = read_dataset(small_set / "train")
+    assert len(labels) == 2 and len(attributes) == 2
