@@ -41,6 +41,8 @@ class CMRTrackActor(OSTrackActor):
     ``xywh`` in the history crop and ``history_valid`` (B,) bool. The target-erased history is built here, in
     training mode only, when ``MODEL.CMR.COUNTERFACTUAL`` is set."""
 
+    location_key = "score_map_app"
+
     def __init__(self, net: nn.Module, cfg: ConfigNode) -> None:
         super().__init__(net, cfg)
         cmr = cfg.MODEL.CMR
@@ -57,7 +59,7 @@ class CMRTrackActor(OSTrackActor):
     def loss_terms(self, out: dict[str, torch.Tensor], data: dict[str, torch.Tensor],
                    heatmap: torch.Tensor) -> tuple[LossTerms, dict[str, float]]:
         """The baseline's terms (focal on ``S_t``, boxes from ``S_final``) plus the plugin's."""
-        terms, stats = super().loss_terms({**out, "score_map": out["score_map_app"]}, data, heatmap)
+        terms, stats = super().loss_terms(out, data, heatmap)
         train = self.cfg.TRAIN
         positive = data["positive"].to(device=heatmap.device, dtype=torch.bool)
         motion_terms, motion_stats = self.motion_terms(out, data, heatmap, positive)
