@@ -10,7 +10,7 @@ is clipped to uint8 and replicated to 3 channels as in Anti-UAV410.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterator
+from typing import Callable, Iterator
 
 import cv2
 import numpy as np
@@ -144,7 +144,7 @@ class SequenceRenderer:
         return cv2.resize(low, (IMAGE_WIDTH, IMAGE_HEIGHT), interpolation=cv2.INTER_LINEAR)
 
     def _paste(self, frame: np.ndarray, t: int, centre: np.ndarray, reach: np.ndarray, amount: float,
-               sprite_fn) -> None:
+               sprite_fn: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> None:
         """Add ``amount * sprite`` in the patch ``centre +- reach`` where the foreground mask is clear."""
         x0, y0 = np.maximum(np.floor(centre - reach).astype(int), 0)
         x1 = min(IMAGE_WIDTH, int(np.ceil(centre[0] + reach[0])) + 1)
