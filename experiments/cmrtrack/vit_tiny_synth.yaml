@@ -34,6 +34,7 @@ MODEL:
   CMR:
     MOTION_SOURCE: learned
     MOTION_HIDDEN: 16
+    MOTION_INPUT_STRIDE: 4     # CPU setting: Phi on D_t averaged 4x4 (targets are ~32 px in the 128 crop)
     TOKEN_MODULATION: True
     ALPHA: 0.5
     SCORE_FUSION: True

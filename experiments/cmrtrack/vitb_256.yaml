@@ -36,6 +36,7 @@ MODEL:
   CMR:
     MOTION_SOURCE: learned
     MOTION_HIDDEN: 16
+    MOTION_INPUT_STRIDE: 1     # the paper: Phi at the full 256 x 256 crop resolution
     TOKEN_MODULATION: True
     ALPHA: 0.5
     SCORE_FUSION: True

@@ -15,6 +15,7 @@ def default_config() -> ConfigNode:
     cfg.MODEL.CMR = {
         "MOTION_SOURCE": "learned",  # learned: Phi(D_t); raw_difference: D_t itself, resized (no parameters)
         "MOTION_HIDDEN": 16,  # channels of the two 3x3 conv blocks of Phi (paper: 16)
+        "MOTION_INPUT_STRIDE": 1,  # D_t area-averaged by this factor before Phi (1 = paper, full resolution)
         "TOKEN_MODULATION": True,  # E_X * (1 + ALPHA * M_hat) before the head
         "ALPHA": 0.5,
         "SCORE_FUSION": True,  # reliability-aware score fusion

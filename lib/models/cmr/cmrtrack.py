@@ -94,7 +94,7 @@ def build_cmrtrack(cfg: ConfigNode, training: bool = True) -> CMRTrack:
     source = _choice(cfg, "MOTION_SOURCE", MOTION_SOURCES)
     reliability = _choice(cfg, "RELIABILITY", RELIABILITY_MODES)
     base = build_ostrack(cfg, training)
-    motion_encoder = MotionEvidenceEncoder(cmr.MOTION_HIDDEN) if source == "learned" else RawDifferenceMotion()
+    motion_encoder = MotionEvidenceEncoder(cmr.MOTION_HIDDEN, cmr.MOTION_INPUT_STRIDE) if source == "learned" else RawDifferenceMotion()
     fusion = (ScoreFusion(beta=cmr.BETA, hidden=cmr.FUSION_HIDDEN, residual_scale=cmr.RESIDUAL_SCALE,
                           learned_reliability=reliability == "learned", reliability_hidden=cmr.RELIABILITY_HIDDEN,
                           temperature=cmr.SOFTARGMAX_TEMPERATURE)

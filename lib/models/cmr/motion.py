@@ -45,15 +45,26 @@ class MotionEvidenceEncoder(nn.Module):
     """``Phi``: two 3x3 conv + BatchNorm + ReLU blocks, a 1x1 conv to one channel, a sigmoid, resized.
 
     Input ``D_t`` (B, 1, Hx, Wx) in [0, 1]; output ``M_t`` (B, 1, H, W) in [0, 1] on the score-map grid.
+
+    Args:
+        hidden: channels of the two 3x3 blocks (``MODEL.CMR.MOTION_HIDDEN``).
+        input_stride: ``D_t`` is area-averaged by this factor before the convolutions
+            (``MODEL.CMR.MOTION_INPUT_STRIDE``; 1 = the paper's full crop resolution). Larger strides cut the
+            encoder's cost by the square of the stride, for CPU configurations.
     """
 
-    def __init__(self, hidden: int = 16) -> None:
+    def __init__(self, hidden: int = 16, input_stride: int = 1) -> None:
         super().__init__()
+        if input_stride < 1:
+            raise ValueError(f"MODEL.CMR.MOTION_INPUT_STRIDE must be at least 1, got {input_stride}")
+        self.input_stride = input_stride
         self.block1 = _conv_bn_relu(1, hidden)
         self.block2 = _conv_bn_relu(hidden, hidden)
         self.predict = nn.Conv2d(hidden, 1, 1)
 
     def forward(self, diff: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
+        if self.input_stride > 1:
+            diff = F.avg_pool2d(diff, self.input_stride)
         return resize_to_grid(torch.sigmoid(self.predict(self.block2(self.block1(diff)))), grid)
 
 
