@@ -65,8 +65,10 @@ def _check_data(cfg: Any) -> None:
         raise ConfigError(f"DATA.HISTORY.MAX_GAP: must be at least 1, got {cfg.DATA.HISTORY.MAX_GAP}")
     if not 0.0 <= cfg.DATA.NEG_RATIO <= 1.0:
         raise ConfigError(f"DATA.NEG_RATIO: must be in [0, 1], got {cfg.DATA.NEG_RATIO}")
-    if cfg.TRAIN.BATCH_SIZE < 1 or cfg.TRAIN.NUM_WORKER < 0:
-        raise ConfigError(f"TRAIN.BATCH_SIZE / TRAIN.NUM_WORKER: got {cfg.TRAIN.BATCH_SIZE} / {cfg.TRAIN.NUM_WORKER}")
+    if cfg.TRAIN.BATCH_SIZE < 1:
+        raise ConfigError(f"TRAIN.BATCH_SIZE: must be at least 1, got {cfg.TRAIN.BATCH_SIZE}")
+    if cfg.TRAIN.NUM_WORKER < 0:
+        raise ConfigError(f"TRAIN.NUM_WORKER: must be at least 0, got {cfg.TRAIN.NUM_WORKER}")
 
 
 def build_sampler(cfg: Any, section: str, seed: int, settings: EnvSettings | None = None) -> TrackingSampler:

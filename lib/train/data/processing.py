@@ -5,24 +5,24 @@ Batch keys (after the default collate, ``B`` = batch size, ``Tz`` = ``DATA.TEMPL
 size (so the crop spans [0, 1]); they are not clipped to the crop. Images are RGB, values in [0, 1] normalised with
 ``DATA.MEAN`` / ``DATA.STD``.
 
-============== ===================== =====================================================================
-key            shape, dtype          content
-============== ===================== =====================================================================
-template_images (B, 3, Tz, Tz) f32   template crop, ``DATA.TEMPLATE.FACTOR`` x sqrt(w h) around its box
-template_anno  (B, 4) f32            template box in the template crop
-search_images  (B, 3, Sx, Sx) f32    search crop, ``DATA.SEARCH.FACTOR`` around the jittered search box
-search_anno    (B, 4) f32            target box in the search crop; all zeros for negatives
-history_images (B, 3, Sx, Sx) f32    frame t-k cropped with exactly the search crop's window, same flip and
-                                     brightness (a static pixel is identical in both crops)
-history_anno   (B, 4) f32            target box in the history crop (search crop coordinates); all zeros
-                                     where the history frame has no labelled box
-history_valid  (B,) bool             the history frame has a labelled box (``history_anno`` is meaningful)
-positive       (B,) bool             the search crop holds the target (its centre is inside the crop);
-                                     False: the target is absent from the frame or the crop is placed away
-                                     from it, so the crop holds no target pixel
-skipped        (B,) int64            unreadable frames replaced while drawing this sample (log it; the
-                                     batch sum is the count of skips)
-============== ===================== =====================================================================
+================ ==================== ===================================================================
+key              shape, dtype         content
+================ ==================== ===================================================================
+template_images  (B, 3, Tz, Tz) f32   template crop, ``DATA.TEMPLATE.FACTOR`` x sqrt(w h) around its box
+template_anno    (B, 4) f32           template box in the template crop
+search_images    (B, 3, Sx, Sx) f32   search crop, ``DATA.SEARCH.FACTOR`` around the jittered search box
+search_anno      (B, 4) f32           target box in the search crop; all zeros for negatives
+history_images   (B, 3, Sx, Sx) f32   frame t-k cropped with exactly the search crop's window, same flip
+                                      and brightness (a static pixel is identical in both crops)
+history_anno     (B, 4) f32           target box in the history crop (search crop coordinates); all
+                                      zeros where the history frame has no labelled box
+history_valid    (B,) bool            the history frame has a labelled box (``history_anno`` is meaningful)
+positive         (B,) bool            the search crop holds the target (its centre is inside the crop);
+                                      False: the target is absent from the frame or the crop is placed
+                                      away from it, so the crop holds no target pixel
+skipped          (B,) int64           unreadable frames replaced while drawing this sample (each is logged
+                                      with its file name; the batch sum is the number of skips)
+================ ==================== ===================================================================
 
 Gaussian score-map targets are computed from ``search_anno`` by the actor, as in OSTrack.
 
@@ -148,8 +148,8 @@ class TrackingProcessing:
         self.template = template
         self.search = search
         self.aug = aug
-        self.mean = torch.tensor(mean, dtype=torch.float32).view(3, 1, 1)
-        self.std = torch.tensor(std, dtype=torch.float32).view(3, 1, 1)
+        self.mean = np.asarray(mean, dtype=np.float32)
+        self.std = np.asarray(std, dtype=np.float32)
 
     @classmethod
     def from_cfg(cls, cfg: Any, training: bool) -> "TrackingProcessing":

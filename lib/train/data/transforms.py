@@ -52,14 +52,14 @@ def to_gray_rgb(image: np.ndarray) -> np.ndarray:
     return np.repeat(gray[:, :, None], 3, axis=2)
 
 
-def image_to_tensor(image: np.ndarray, params: PhotometricParams, mean: torch.Tensor,
-                    std: torch.Tensor) -> torch.Tensor:
+def image_to_tensor(image: np.ndarray, params: PhotometricParams, mean: np.ndarray,
+                    std: np.ndarray) -> torch.Tensor:
     """Augment and normalise one crop.
 
     Args:
         image: (S, S, 3) uint8 RGB crop.
         params: the group's augmentation draw.
-        mean, std: (3, 1, 1) float32, applied to values in [0, 1].
+        mean, std: (3,) float32, applied to values in [0, 1].
 
     Returns:
         (3, S, S) float32 ``(clamp(image / 255 * brightness, 0, 1) - mean) / std``, flipped left-right if drawn.
@@ -68,9 +68,9 @@ def image_to_tensor(image: np.ndarray, params: PhotometricParams, mean: torch.Te
         image = to_gray_rgb(image)
     if params.flip:
         image = image[:, ::-1]
-    tensor = torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1).float()
-    tensor = (tensor * (params.brightness / 255.0)).clamp_(0.0, 1.0)
-    return (tensor - mean) / std
+    values = np.minimum(image.astype(np.float32) * np.float32(params.brightness / 255.0), np.float32(1.0))
+    values = (values - mean) / std
+    return torch.from_numpy(np.ascontiguousarray(values.transpose(2, 0, 1)))
 
 
 def flip_box(box: np.ndarray, params: PhotometricParams) -> np.ndarray:

@@ -94,7 +94,11 @@ class AntiUAV410(BaseVideoDataset):
 
     def get_frames(self, seq_id: int, frame_ids: list[int],
                    info: dict[str, torch.Tensor] | None = None) -> tuple[list[np.ndarray], dict[str, list]]:
-        """Frames as (H, W, 3) uint8 RGB (a frame id repeated is read once) and ``{'bbox': [(4,) tensors]}``.
+        """Frames as (H, W, 3) uint8 RGB (a repeated frame id is read once) and their labels.
+
+        Returns:
+            (frames, anno): ``anno['bbox']`` lists a (4,) float32 ``xywh`` tensor per frame id; ``anno['valid']``
+            and ``anno['visible']`` list the flags.
 
         Raises:
             DataError: a frame is missing, truncated or corrupt (the message names the file).
