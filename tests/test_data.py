@@ -298,3 +298,14 @@ def test_history_gap_and_absent_history(tiny_antiuav: Path) -> None:
     raw.history_box = None
     out = processing(no_aug())(raw, np.random.default_rng(0))
     assert not out["history_valid"] and torch.equal(out["history_anno"], torch.zeros(4))
+
+
+def test_negatives_prefer_a_near_absent_frame(tiny_antiuav: Path) -> None:
+    sampler = build_sampler(no_aug(**{"DATA.NEG_RATIO": 1.0}), "TRAIN", seed=0, settings=settings_for(tiny_antiuav))
+    plans = [sampler.plan(sampler.datasets[0], np.random.default_rng(i)) for i in range(100)]
+    assert not any(p.positive for p in plans)
+    near_absent = [p for p in plans if p.seq_id == 1 and abs(p.template - 5) <= 5]
+    assert near_absent and all(p.search == 5 and not p.search_labelled for p in near_absent)
+    assert all(p.search_labelled for p in plans if p.seq_id != 1)
+    sample = sampler[0]
+    assert not sample["positive"] and torch.equal(sample["search_anno"], torch.zeros(4))

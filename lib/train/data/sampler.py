@@ -54,7 +54,12 @@ class SamplingSettings:
 
 @dataclass(frozen=True)
 class FramePlan:
-    """Frame ids chosen for one sample (0-based) and how the search window is placed."""
+    """Frame ids chosen for one sample (0-based) and how the search window is placed.
+
+    Attributes:
+        positive: the search crop must hold the target.
+        search_labelled: the search frame has a box (False: a negative on a frame where the target is absent).
+    """
 
     seq_id: int
     template: int
@@ -77,10 +82,11 @@ def frame_near(rng: np.random.Generator, mask: np.ndarray, template: int, interv
     return _choose(rng, np.flatnonzero(mask & (np.abs(ids - template) <= interval) & (ids != template)))
 
 
-def nearest_labelled_box(info: dict[str, torch.Tensor], frame: int) -> np.ndarray:
-    """(4,) ``xywh`` box of the labelled frame closest to ``frame``."""
+def anchor_box(info: dict[str, torch.Tensor], frame: int, size: np.ndarray) -> np.ndarray:
+    """(4,) ``xywh`` box of ``size`` (w, h) centred on the target's box in the labelled frame closest to ``frame``."""
     labelled = np.flatnonzero(info["valid"].numpy())
-    return info["bbox"][int(labelled[np.argmin(np.abs(labelled - frame))])].numpy().astype(np.float64)
+    nearest = info["bbox"][int(labelled[np.argmin(np.abs(labelled - frame))])].numpy().astype(np.float64)
+    return np.concatenate([nearest[:2] + 0.5 * (nearest[2:] - size), size])
 
 
 class TrackingSampler(Dataset):
@@ -162,16 +168,10 @@ class TrackingSampler(Dataset):
         info = dataset.get_sequence_info(plan.seq_id)
         frames, anno = dataset.get_frames(plan.seq_id, [plan.template, plan.search, plan.history], info)
         valid = info["valid"].numpy()
-
-        def box(frame_id: int, anno_id: int) -> np.ndarray | None:
-            return anno["bbox"][anno_id].numpy().astype(np.float64) if valid[frame_id] else None
-
-        search_box = box(plan.search, 1) if plan.search_labelled else None
-        anchor = None
-        if search_box is None:
-            anchor = nearest_labelled_box(info, plan.search)
-            template_size = anno["bbox"][0].numpy().astype(np.float64)[2:]
-            anchor = np.concatenate([anchor[:2] + 0.5 * (anchor[2:] - template_size), template_size])
-        return RawSample(template_image=frames[0], template_box=box(plan.template, 0), search_image=frames[1],
-                         search_box=search_box, history_image=frames[2], history_box=box(plan.history, 2),
+        boxes = [anno["bbox"][i].numpy().astype(np.float64) if valid[f] else None
+                 for i, f in enumerate((plan.template, plan.search, plan.history))]
+        search_box = boxes[1] if plan.search_labelled else None
+        anchor = anchor_box(info, plan.search, boxes[0][2:]) if search_box is None else None
+        return RawSample(template_image=frames[0], template_box=boxes[0], search_image=frames[1],
+                         search_box=search_box, history_image=frames[2], history_box=boxes[2],
                          positive=plan.positive, anchor_box=anchor)
