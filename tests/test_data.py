@@ -18,7 +18,6 @@ from lib.train.base_functions import build_dataloaders, build_sampler, names2dat
 from lib.train.data.processing import RawSample, TrackingProcessing
 from lib.train.dataset.antiuav410 import AntiUAV410, read_rgb_frame
 from lib.utils.errors import ConfigError, DataError
-from tests.conftest import write_tiny_dataset
 
 MEAN = torch.tensor([0.485, 0.456, 0.406]).view(3, 1, 1)
 STD = torch.tensor([0.229, 0.224, 0.225]).view(3, 1, 1)
@@ -187,7 +186,7 @@ def test_same_seed_same_batches_any_worker_count(tiny_antiuav: Path) -> None:
         for a, b in zip(train0, train2):
             assert_same(a, b)
     train0.set_epoch(0)
-    first, later = next(iter(train0)), None
+    first = next(iter(train0))
     train0.set_epoch(1)
     later = next(iter(train0))
     assert not torch.equal(first["search_images"], later["search_images"])
