@@ -60,21 +60,28 @@ class Sequence:
 
 
 JPEG_END = b"\xff\xd9"
+JPEG_TAIL_BYTES = 512  # some encoders pad after the end-of-image marker
+JPEG_SUFFIXES = (".jpg", ".jpeg")
 
 
 def read_frame(path: Path) -> np.ndarray:
-    """Read an image as (H, W, 3) uint8; grey, 16-bit and 4-channel images are converted.
+    """Read a frame as (H, W, 3) uint8 BGR; grey, 16-bit and 4-channel images are converted.
 
-    A missing file, one OpenCV cannot decode, or a JPEG without its end-of-image marker (truncated: OpenCV would
-    decode it partly) raises DataError.
+    Thermal-infrared frames are single-band, stored as grey JPEGs (Anti-UAV410 writes them with 3 equal channels):
+    JPEGs are decoded as grey and the band is replicated to 3 channels, which halves the decoding time; a colour
+    JPEG therefore comes out grey. A missing file, one OpenCV cannot decode, or a JPEG without its end-of-image
+    marker (truncated: OpenCV would decode it partly, the missing rows grey) raises DataError.
     """
+    path = Path(path)
     try:
-        raw = Path(path).read_bytes()
+        raw = path.read_bytes()
     except OSError as err:
         raise DataError(f"{path}: cannot read image ({err.strerror or err})") from err
-    if Path(path).suffix.lower() in (".jpg", ".jpeg") and not raw.rstrip(b"\x00").endswith(JPEG_END):
+    is_jpeg = path.suffix.lower() in JPEG_SUFFIXES
+    if is_jpeg and JPEG_END not in raw[-JPEG_TAIL_BYTES:]:
         raise DataError(f"{path}: truncated JPEG (no end-of-image marker)")
-    image = cv2.imdecode(np.frombuffer(raw, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+    flags = cv2.IMREAD_GRAYSCALE if is_jpeg else cv2.IMREAD_UNCHANGED
+    image = cv2.imdecode(np.frombuffer(raw, dtype=np.uint8), flags)
     if image is None:
         raise DataError(f"{path}: unreadable or corrupt image")
     if image.dtype == np.uint16:

@@ -15,29 +15,6 @@ import torch
 from lib.test.evaluation.datasets import read_frame
 from lib.train.dataset.base_video_dataset import BaseVideoDataset
 from lib.utils.antiuav_io import list_sequences, load_sequence
-from lib.utils.errors import DataError
-
-_JPEG_SUFFIXES = (".jpg", ".jpeg")
-_JPEG_END = b"\xff\xd9"
-_JPEG_TAIL_BYTES = 256
-
-
-def check_jpeg_complete(path: Path) -> None:
-    """Raise DataError if the JPEG at ``path`` lacks its end-of-image marker (a truncated file).
-
-    OpenCV decodes a truncated JPEG without failing (the missing rows come out grey), so the marker is checked
-    first. Some encoders pad after the marker; only the last few hundred bytes are searched.
-    """
-    try:
-        with open(path, "rb") as handle:
-            handle.seek(0, 2)
-            size = handle.tell()
-            handle.seek(max(size - _JPEG_TAIL_BYTES, 0))
-            tail = handle.read()
-    except OSError as err:
-        raise DataError(f"{path}: cannot read frame ({err.strerror})") from err
-    if _JPEG_END not in tail:
-        raise DataError(f"{path}: truncated JPEG (no end-of-image marker)")
 
 
 def read_rgb_frame(path: Path) -> np.ndarray:
@@ -46,8 +23,6 @@ def read_rgb_frame(path: Path) -> np.ndarray:
     Raises:
         DataError: missing, truncated or corrupt file.
     """
-    if path.suffix.lower() in _JPEG_SUFFIXES:
-        check_jpeg_complete(path)
     return cv2.cvtColor(read_frame(path), cv2.COLOR_BGR2RGB)
 
 

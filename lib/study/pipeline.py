@@ -1,0 +1,92 @@
+"""One experiment run = train a variant with a seed, track a dataset with its checkpoint, score the results.
+
+Every step is resumable: training resumes from the newest complete checkpoint (and does nothing when the last
+epoch is there), tracking skips sequences with complete result files, generation keeps complete sequences. Each
+run owns a folder ``<save_dir>`` that holds ``checkpoints/``, ``logs/`` and ``test/`` exactly as
+``tracking/train.py`` and ``tracking/test.py`` lay them out, so every step can also be rerun by hand with
+``--save_dir <save_dir>``.
+"""
+from __future__ import annotations
+
+import logging
+import subprocess
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from lib.registry import REPO_ROOT, get_script
+from lib.test.evaluation.datasets import Sequence, get_dataset
+from lib.test.evaluation.running import run_dataset
+from lib.test.evaluation.tracker import Tracker
+from lib.test.parameter import build_parameters, default_checkpoint
+from lib.train.train_script import TrainRequest, run as run_training
+from lib.utils.antiuav_io import LABEL_FILE
+from lib.utils.errors import CmrError
+
+LOGGER = logging.getLogger("lib.study")
+
+
+@dataclass(frozen=True)
+class Run:
+    """A variant (script, experiment config, overrides) trained with one seed in its own ``save_dir``."""
+
+    name: str
+    script: str
+    config: str
+    seed: int
+    save_dir: Path
+    cfg_options: tuple[str, ...] = field(default_factory=tuple)
+
+    def cfg(self):
+        """The run's merged configuration."""
+        return get_script(self.script).load_config(self.config, list(self.cfg_options))
+
+    def checkpoint(self, epoch: int) -> Path:
+        return default_checkpoint(self.script, self.config, epoch, self.save_dir)
+
+
+def benchmark_complete(root: Path, splits: dict[str, int]) -> bool:
+    """``root`` holds at least the requested number of labelled sequences in each split."""
+    return all(len(list((root / split).glob(f"*/{LABEL_FILE}"))) >= count for split, count in splits.items())
+
+
+def ensure_benchmark(root: Path, splits: dict[str, int], frames: str, seed: int) -> None:
+    """Generate the synthetic benchmark at ``root`` with ``tracking/make_synthetic.py`` unless it is complete
+    (the generator itself resumes an interrupted generation)."""
+    if benchmark_complete(root, splits):
+        LOGGER.info("synthetic benchmark found at %s", root)
+        return
+    spec = ",".join(f"{split}={count}" for split, count in splits.items())
+    cmd = [sys.executable, str(REPO_ROOT / "tracking" / "make_synthetic.py"), "--out", str(root), "--seed", str(seed),
+           "--splits", spec, "--frames", frames]
+    LOGGER.info("generating the synthetic benchmark: %s", " ".join(cmd[1:]))
+    if subprocess.run(cmd, check=False).returncode != 0:
+        raise CmrError(f"generating the synthetic benchmark at {root} failed (see the message above)")
+
+
+def train(run: Run) -> Path:
+    """Train ``run`` (resuming); return its last checkpoint."""
+    run_training(TrainRequest(script=run.script, config=run.config, save_dir=run.save_dir.resolve(), seed=run.seed,
+                              cfg_options=run.cfg_options))
+    return run.checkpoint(run.cfg().TRAIN.EPOCH)
+
+
+def track(run: Run, dataset: str, sequences: list[Sequence], epoch: int, precision: str = "fp32",
+          threads: int = 0, run_id: int | None = None) -> Path:
+    """Track ``sequences`` of ``dataset`` with the checkpoint of ``epoch``; return the results folder.
+
+    Raises:
+        CmrError: a sequence failed (its one-line error is in the message).
+    """
+    params = build_parameters(run.script, run.config, list(run.cfg_options), checkpoint=run.checkpoint(epoch),
+                              device="cpu", precision=precision, save_dir=run.save_dir)
+    tracker = Tracker(params, dataset, save_dir=run.save_dir, run_id=run_id)
+    summary = run_dataset(sequences, tracker, threads=threads)
+    if summary.failed:
+        raise CmrError(f"{run.name}: tracking failed: {summary.describe()}")
+    return tracker.results_dir
+
+
+def load_split(dataset: str, root: Path) -> list[Sequence]:
+    """The sequences of ``dataset`` (e.g. ``synth_ir_test``) under the benchmark ``root``."""
+    return get_dataset(dataset, root=root)
