@@ -1,0 +1,188 @@
+"""The reproduction study on the synthetic benchmark: train every variant with one budget and several seeds,
+choose the epoch on the val split, score the test split once, keep a small JSON per run and build the tables.
+
+Each finished run writes ``docs/results/runs/<variant>__seed<k>.json`` (scores and settings; committed). A run
+whose JSON exists is skipped, so a study can be completed over several sittings, and the tables
+(``docs/results/<study>.md``) are always regenerated from those files. Variants shared by several studies (the
+baseline, the full model) are trained once. Training, checkpoints and result files go to
+``<out>/<variant>/seed<k>/`` and resume when interrupted.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import statistics
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+from matplotlib.figure import Figure  # noqa: E402
+
+from lib.registry import REPO_ROOT  # noqa: E402
+from lib.study.pipeline import Run, load_split, track, train  # noqa: E402
+from lib.study.studies import Variant, get_study  # noqa: E402
+from lib.test.analysis.plots import save_figure  # noqa: E402
+from lib.test.analysis.report import evaluate_trackers, markdown_table  # noqa: E402
+from lib.utils.io import atomic_write_json, atomic_write_text  # noqa: E402
+
+LOGGER = logging.getLogger("lib.study")
+RESULTS_DIR = REPO_ROOT / "docs" / "results"
+METRICS = ("auc", "p", "p_norm", "sa")
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Training budget of every run: ``epochs`` x ``samples_per_epoch``; a checkpoint and a val evaluation every
+    ``eval_every`` epochs (and after the last)."""
+
+    epochs: int = 24
+    samples_per_epoch: int = 2048
+    eval_every: int = 4
+
+    def options(self) -> tuple[str, ...]:
+        return (f"TRAIN.EPOCH={self.epochs}", f"DATA.TRAIN.SAMPLE_PER_EPOCH={self.samples_per_epoch}",
+                f"TRAIN.SAVE_INTERVAL={self.eval_every}", f"TRAIN.VAL_EPOCH_INTERVAL={self.eval_every}")
+
+    def eval_epochs(self) -> list[int]:
+        return sorted(set(range(self.eval_every, self.epochs + 1, self.eval_every)) | {self.epochs})
+
+
+def record_path(variant: Variant, seed: int) -> Path:
+    return RESULTS_DIR / "runs" / f"{variant.name}__seed{seed}.json"
+
+
+def _scores(sequences: list, results_dir: Path, name: str) -> dict[str, float]:
+    tracker = evaluate_trackers(sequences, {name: results_dir}).trackers[name]
+    scores = {key: 100.0 * getattr(tracker.overall, key) for key in ("auc", "p", "p_norm")}
+    scores["sa"] = 100.0 * tracker.overall.sa
+    scores["fps"] = tracker.overall_fps
+    return scores
+
+
+def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, out_root: Path,
+                threads: int = 0) -> dict[str, Any]:
+    """Train, select the epoch on ``synth_ir_val`` by AUC, score ``synth_ir_test``; write and return the record."""
+    run = Run(name=variant.name, script=variant.script, config=variant.config, seed=seed,
+              save_dir=out_root / variant.name / f"seed{seed}", cfg_options=variant.cfg_options + budget.options())
+    started = time.perf_counter()
+    train(run)
+    trained = time.perf_counter()
+    val_sequences = load_split("synth_ir_val", data_root)
+    val = {}
+    for epoch in budget.eval_epochs():
+        results = track(run, "synth_ir_val", val_sequences, epoch, threads=threads, run_id=epoch)
+        val[epoch] = _scores(val_sequences, results, variant.name)["auc"]
+    chosen = max(val, key=lambda e: (val[e], e))
+    test_sequences = load_split("synth_ir_test", data_root)
+    test = _scores(test_sequences, track(run, "synth_ir_test", test_sequences, chosen, threads=threads), variant.name)
+    record = {
+        "variant": asdict(variant), "seed": seed, "budget": asdict(budget),
+        "cfg_options": list(run.cfg_options), "val_auc": {str(e): v for e, v in val.items()},
+        "chosen_epoch": chosen, "test": test, "sequences": {"val": len(val_sequences), "test": len(test_sequences)},
+        "wall_time_s": {"train": round(trained - started, 1), "evaluate": round(time.perf_counter() - trained, 1)},
+    }
+    atomic_write_json(record_path(variant, seed), record, indent=1)
+    LOGGER.info("%s seed %d: test AUC %.1f (epoch %d)", variant.name, seed, test["auc"], chosen)
+    return record
+
+
+def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out_root: Path,
+              threads: int = 0) -> None:
+    """Execute every missing run of ``study`` (a run whose JSON exists is skipped), then rebuild its table."""
+    for variant in get_study(study):
+        for seed in seeds:
+            if record_path(variant, seed).is_file():
+                LOGGER.info("%s seed %d: record found, skipped", variant.name, seed)
+                continue
+            LOGGER.info("%s seed %d: training %s/%s %s", variant.name, seed, variant.script, variant.config,
+                        " ".join(variant.cfg_options))
+            execute_run(variant, seed, budget, data_root, out_root, threads)
+    write_tables(study)
+
+
+def load_records(variant: Variant) -> list[dict[str, Any]]:
+    """The finished runs of ``variant`` whose settings equal its current definition, by seed."""
+    records = []
+    for path in sorted((RESULTS_DIR / "runs").glob(f"{variant.name}__seed*.json")):
+        record = json.loads(path.read_text())
+        if record["variant"]["script"] == variant.script and record["variant"]["config"] == variant.config \
+                and tuple(record["variant"]["cfg_options"]) == variant.cfg_options:
+            records.append(record)
+    return records
+
+
+def _mean_std(values: list[float]) -> str:
+    if not values:
+        return "-"
+    if len(values) == 1:
+        return f"{values[0]:.1f}"
+    return f"{statistics.mean(values):.1f} ± {statistics.stdev(values):.1f}"
+
+
+def _reference(study: str) -> Variant:
+    variants = get_study(study)
+    return variants[0] if variants[0].name == "ostrack" else variants[-1]
+
+
+def study_table(study: str) -> str:
+    """Markdown table: per variant the test scores (mean ± std over seeds), ΔAUC to the reference row, the
+    seeds, the chosen epochs and the paper's numbers."""
+    reference = _reference(study)
+    ref_auc = [r["test"]["auc"] for r in load_records(reference)]
+    rows = []
+    for variant in get_study(study):
+        records = load_records(variant)
+        cells = [variant.label]
+        for key in METRICS:
+            cells.append(_mean_std([r["test"][key] for r in records]))
+        aucs = [r["test"]["auc"] for r in records]
+        delta = statistics.mean(aucs) - statistics.mean(ref_auc) if aucs and ref_auc else math.nan
+        cells.append("-" if variant is reference or math.isnan(delta) else f"{delta:+.1f}")
+        cells.append(",".join(str(r["seed"]) for r in records) or "-")
+        cells.append(",".join(str(r["chosen_epoch"]) for r in records) or "-")
+        cells.append(" / ".join(f"{v:.1f}" for v in variant.paper) if variant.paper else "-")
+        rows.append(cells)
+    header = ["variant", "AUC", "P", "P_norm", "SA", f"ΔAUC vs {reference.label}", "seeds", "epochs",
+              "paper AUC / P / P_norm / SA"]
+    return markdown_table(header, rows)
+
+
+def val_curve_figure(study: str) -> Figure:
+    """Val AUC over training epochs of every run of ``study``."""
+    fig = Figure(figsize=(7, 4.5))
+    ax = fig.subplots()
+    for variant in get_study(study):
+        for record in load_records(variant):
+            epochs = sorted(int(e) for e in record["val_auc"])
+            ax.plot(epochs, [record["val_auc"][str(e)] for e in epochs], marker="o",
+                    label=f"{variant.label}, seed {record['seed']}")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("val AUC (%)")
+    ax.set_title(f"study {study}: val AUC during training")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    return fig
+
+
+def write_tables(study: str) -> Path:
+    """Write ``docs/results/<study>.md`` and ``docs/results/<study>_val_auc.png`` from the run records."""
+    records = [r for v in get_study(study) for r in load_records(v)]
+    budgets = sorted({tuple(sorted(r["budget"].items())) for r in records})
+    wall = sum(r["wall_time_s"]["train"] + r["wall_time_s"]["evaluate"] for r in records)
+    lines = [f"# Study `{study}` (generated by `python tracking/reproduce.py --study {study}`)", "",
+             "Synthetic benchmark `data/synth_ir` (seed 0, train 40 / val 8 / test 20 sequences of 150 frames); "
+             "epoch chosen by val AUC, test split scored once. Scores in percent, mean ± std over seeds.", "",
+             study_table(study), "",
+             f"Budgets: {[dict(b) for b in budgets]}; {len(records)} runs, {wall / 60:.0f} min of wall time "
+             "(training and evaluation) on the machine that ran them.", "",
+             f"![val AUC]({study}_val_auc.png)", ""]
+    path = RESULTS_DIR / f"{study}.md"
+    atomic_write_text(path, "\n".join(lines))
+    save_figure(val_curve_figure(study), RESULTS_DIR / f"{study}_val_auc.png")
+    return path

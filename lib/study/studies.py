@@ -1,0 +1,83 @@
+"""The paper's tables as studies: which variants each trains, and the numbers the paper reports on Anti-UAV410.
+
+A variant is a script, an experiment config and ``--cfg-options`` overrides; every variant of every study trains
+with the same budget (see :mod:`lib.study.reproduce`). Paper numbers are ``(AUC, P, P_norm, SA)`` in percent.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lib.utils.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One row of a study table."""
+
+    name: str
+    label: str
+    script: str
+    config: str
+    cfg_options: tuple[str, ...] = field(default_factory=tuple)
+    paper: tuple[float, float, float, float] | None = None
+
+
+CMRTRACK_PAPER = (67.3, 89.9, 86.2, 68.5)
+OSTRACK_PAPER = (53.7, 73.9, 70.9, 54.7)
+BASELINE = Variant("ostrack", "OSTrack baseline", "ostrack", "vit_tiny_synth", paper=OSTRACK_PAPER)
+CMRTRACK = Variant("cmrtrack", "CMRTrack", "cmrtrack", "vit_tiny_synth", paper=CMRTRACK_PAPER)
+
+
+def _ablation(name: str, label: str, paper: tuple[float, float, float, float]) -> Variant:
+    return Variant(name, label, "cmrtrack", f"ablations/{name}", paper=paper)
+
+
+def _param(key: str, symbol: str, value: float, paper: tuple[float, float, float, float]) -> Variant:
+    return Variant(f"{symbol}_{value:g}", f"{symbol} = {value:g}", "cmrtrack", "vit_tiny_synth",
+                   (f"MODEL.CMR.{key}={value}",), paper)
+
+
+STUDIES: dict[str, tuple[Variant, ...]] = {
+    "main": (BASELINE, CMRTRACK),
+    "ablation": (
+        BASELINE,
+        _ablation("no_counterfactual", "w/o counterfactual learning", (63.0, 85.9, 82.0, 64.1)),
+        _ablation("no_token_modulation", "w/o token modulation", (62.8, 85.6, 81.7, 63.9)),
+        _ablation("no_score_fusion", "w/o score fusion", (62.7, 85.9, 81.9, 63.7)),
+        _ablation("no_reliability_supervision", "w/o reliability supervision", (60.3, 81.7, 78.4, 61.4)),
+        CMRTRACK,
+    ),
+    "motion_baselines": (
+        BASELINE,
+        _ablation("raw_difference", "+ raw temporal difference", (56.4, 77.2, 74.0, 57.3)),
+        _ablation("supervised_motion", "+ supervised motion map", (60.8, 82.9, 79.5, 61.9)),
+        _ablation("fusion_without_reliability", "+ motion fusion w/o reliability", (62.7, 85.9, 81.9, 63.7)),
+        CMRTRACK,
+    ),
+    "erasing": (
+        _ablation("erase_zero", "zero fill", (65.8, 88.0, 84.6, 66.9)),
+        _ablation("erase_noise", "random noise fill", (65.4, 87.5, 84.0, 66.5)),
+        _ablation("erase_blur", "blur", (66.2, 88.5, 85.1, 67.4)),
+        _ablation("erase_local_mean", "local mean fill", (66.7, 89.1, 85.6, 67.9)),
+        Variant("cmrtrack", "global mean fill (default)", "cmrtrack", "vit_tiny_synth", paper=CMRTRACK_PAPER),
+    ),
+    "params": (
+        _param("ERASE_SCALE", "gamma", 0.8, (66.4, 88.8, 85.1, 67.5)),
+        _param("ERASE_SCALE", "gamma", 1.2, (66.9, 89.3, 85.7, 68.1)),
+        _param("ALPHA", "alpha", 0.3, (66.6, 89.0, 85.4, 67.7)),
+        _param("ALPHA", "alpha", 0.7, (66.8, 89.2, 85.6, 68.0)),
+        _param("BETA", "beta", 0.3, (66.7, 89.1, 85.5, 67.8)),
+        _param("BETA", "beta", 0.7, (66.9, 89.4, 85.8, 68.1)),
+        _param("MARGIN", "m", 0.08, (66.6, 89.0, 85.3, 67.6)),
+        _param("MARGIN", "m", 0.16, (66.8, 89.3, 85.6, 68.0)),
+        Variant("cmrtrack", "default (gamma 1.0, alpha 0.5, beta 0.5, m 0.12)", "cmrtrack", "vit_tiny_synth",
+                paper=CMRTRACK_PAPER),
+    ),
+}
+
+
+def get_study(name: str) -> tuple[Variant, ...]:
+    """The variants of study ``name``; an unknown name raises ConfigError."""
+    if name not in STUDIES:
+        raise ConfigError(f"--study must be one of {', '.join(STUDIES)}, got {name!r}")
+    return STUDIES[name]

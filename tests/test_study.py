@@ -1,0 +1,56 @@
+"""The reproduction study's machinery on a tiny dataset: a run, its record, skipping, the table."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from conftest import write_tiny_dataset
+from lib.registry import get_script
+from lib.study import reproduce
+from lib.study.reproduce import Budget, execute_run, record_path, run_study, study_table
+from lib.study.studies import STUDIES, get_study
+from lib.utils.errors import ConfigError
+
+
+@pytest.fixture()
+def study_env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    write_tiny_dataset(tmp_path / "data" / "synth_ir", {"train": 2, "val": 1, "test": 1}, num_frames=10)
+    monkeypatch.setenv("CMRTRACK_DATA_DIR", str(tmp_path / "data"))
+    monkeypatch.setattr(reproduce, "RESULTS_DIR", tmp_path / "results")
+    return tmp_path
+
+
+TINY = Budget(epochs=2, samples_per_epoch=32, eval_every=1)
+TINY_OPTIONS = ("TRAIN.BATCH_SIZE=16", "TRAIN.NUM_WORKER=0", "DATA.VAL.SAMPLE_PER_EPOCH=16")
+
+
+def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    baseline = STUDIES["main"][0]
+    variant = type(baseline)(**{**baseline.__dict__, "cfg_options": TINY_OPTIONS})
+    monkeypatch.setitem(STUDIES, "main", (variant,))
+    data = study_env / "data" / "synth_ir"
+    record = execute_run(variant, 0, TINY, data, study_env / "out")
+    path = record_path(variant, 0)
+    assert path.is_file() and json.loads(path.read_text()) == json.loads(json.dumps(record))
+    assert set(record["val_auc"]) == {"1", "2"} and record["chosen_epoch"] in (1, 2)
+    assert 0.0 <= record["test"]["auc"] <= 100.0 and record["sequences"] == {"val": 1, "test": 1}
+    assert (study_env / "out" / "ostrack" / "seed0" / "checkpoints").is_dir()
+    mtime = path.stat().st_mtime_ns
+    run_study("main", [0], TINY, data, study_env / "out")
+    assert path.stat().st_mtime_ns == mtime
+    table = study_table("main")
+    assert "OSTrack baseline" in table and f"{record['test']['auc']:.1f}" in table
+    assert (study_env / "results" / "main.md").is_file() and (study_env / "results" / "main_val_auc.png").is_file()
+
+
+def test_every_study_variant_loads_and_unknown_studies_are_refused() -> None:
+    for study in STUDIES:
+        for variant in get_study(study):
+            cfg = get_script(variant.script).load_config(variant.config, list(variant.cfg_options))
+            assert cfg.MODEL.BACKBONE.TYPE == "vit_custom"
+    params = {v.name for v in get_study("params")}
+    assert {"gamma_0.8", "gamma_1.2", "alpha_0.3", "alpha_0.7", "beta_0.3", "beta_0.7", "m_0.08", "m_0.16"} <= params
+    with pytest.raises(ConfigError, match="--study"):
+        get_study("everything")

@@ -1,0 +1,88 @@
+"""Per-frame tracking time of cmrtrack against ostrack, in one run, on the current machine.
+
+    python tracking/benchmark_tracking.py --config vitb_256 --precision fp32 bf16 [--frames 40] [--rounds 3]
+
+Both trackers get the same backbone and head weights (random: speed does not depend on them) and track the same
+in-memory synthetic sequence; for each precision the two trackers alternate in rounds of ``--frames`` frames, so
+a change of machine load hits both alike. Prints the median ``track()`` time per frame after ``--warmup`` frames
+and the ratio cmrtrack / ostrack as a markdown table.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import _init_paths  # noqa: F401
+import numpy as np
+import torch
+
+from lib.registry import get_script
+from lib.synthetic import FrameRange, iter_sequence
+from lib.utils.errors import run_cli
+
+
+def parse_args() -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", default="vitb_256")
+    parser.add_argument("--precision", nargs="+", default=["fp32", "bf16"])
+    parser.add_argument("--frames", type=int, default=40, help="frames per round")
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--warmup", type=int, default=5, help="frames of each round left out of the timing")
+    parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    return parser.parse_args()
+
+
+def make_trackers(config: str, precision: str) -> dict:
+    """``{script: tracker}`` with shared backbone/head weights."""
+    torch.manual_seed(0)
+    trackers = {}
+    weights = None
+    for script in ("ostrack", "cmrtrack"):
+        spec = get_script(script)
+        params = spec.parameters_fn()(config, checkpoint="unused.pth.tar", device="cpu", precision=precision)
+        network = spec.build_model(params.cfg, training=False)
+        if weights is None:
+            weights = network.state_dict()
+        else:
+            network.load_state_dict(weights, strict=False)
+        trackers[script] = spec.tracker_class()(params, network=network)
+    return trackers
+
+
+def time_round(tracker, frames: list[np.ndarray], init_box: list[float], warmup: int) -> list[float]:
+    tracker.initialize(frames[0], {"init_bbox": init_box})
+    times = []
+    for image in frames[1:]:
+        start = time.perf_counter()
+        tracker.track(image)
+        times.append(time.perf_counter() - start)
+    return times[warmup:]
+
+
+def main() -> int:
+    args = parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    sequence = list(iter_sequence(0, "test", 0, FrameRange(args.frames + 1, args.frames + 1)))
+    frames = [frame for frame, _, _ in sequence]
+    init_box = next(rect for _, exist, rect in sequence if exist and rect)
+    rows = []
+    for precision in args.precision:
+        trackers = make_trackers(args.config, precision)
+        times = {name: [] for name in trackers}
+        for _ in range(args.rounds):
+            for name, tracker in trackers.items():
+                times[name] += time_round(tracker, frames, init_box, args.warmup)
+        ms = {name: 1000 * statistics.median(t) for name, t in times.items()}
+        rows.append((precision, ms["ostrack"], ms["cmrtrack"], ms["cmrtrack"] / ms["ostrack"]))
+    print(f"{args.config}, {torch.get_num_threads()} threads, {args.rounds} x {args.frames} frames per tracker\n")
+    print("| precision | ostrack ms/frame | cmrtrack ms/frame | cmrtrack / ostrack |")
+    print("|---|---:|---:|---:|")
+    for precision, base, cmr, ratio in rows:
+        print(f"| {precision} | {base:.1f} | {cmr:.1f} | {ratio:.3f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    run_cli(main)

@@ -1,0 +1,62 @@
+"""Run one of the paper's tables on the synthetic benchmark (see lib/study/reproduce.py and docs/results.md).
+
+    python tracking/reproduce.py --study main|ablation|motion_baselines|erasing|params [--seeds 0,1,2]
+        [--epochs 24 --samples_per_epoch 2048 --eval_every 4] [--out output/study] [--tables_only]
+
+Generates the synthetic benchmark if needed, trains every missing (variant, seed) run, chooses its epoch on the
+val split, scores the test split, writes ``docs/results/runs/<variant>__seed<k>.json`` and regenerates
+``docs/results/<study>.md`` with its plot.
+"""
+import argparse
+import logging
+from pathlib import Path
+
+import _init_paths  # noqa: F401
+
+from lib.registry import REPO_ROOT
+from lib.study.pipeline import ensure_benchmark
+from lib.study.reproduce import Budget, run_study, write_tables
+from lib.study.studies import STUDIES
+from lib.train.admin.environment import env_settings
+from lib.utils.errors import ConfigError, run_cli
+
+SPLITS = {"train": 40, "val": 8, "test": 20}
+
+
+def parse_args() -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--study", required=True, choices=sorted(STUDIES))
+    parser.add_argument("--seeds", default="0,1,2", help="comma-separated training seeds")
+    defaults = Budget()
+    parser.add_argument("--epochs", type=int, default=defaults.epochs)
+    parser.add_argument("--samples_per_epoch", type=int, default=defaults.samples_per_epoch)
+    parser.add_argument("--eval_every", type=int, default=defaults.eval_every)
+    parser.add_argument("--out", default=str(REPO_ROOT / "output" / "study"))
+    parser.add_argument("--data", default=None, help="synthetic benchmark folder (default: env synth_ir_dir)")
+    parser.add_argument("--threads", type=int, default=0, help="tracking worker processes")
+    parser.add_argument("--tables_only", action="store_true", help="only regenerate the table from the records")
+    return parser.parse_args()
+
+
+def main() -> int:
+    args = parse_args()
+    if args.tables_only:
+        print(write_tables(args.study).read_text())
+        return 0
+    try:
+        seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
+    except ValueError as err:
+        raise ConfigError(f"--seeds: expected comma-separated integers, got {args.seeds!r}") from err
+    if not seeds or args.epochs < 1 or args.samples_per_epoch < 1 or args.eval_every < 1:
+        raise ConfigError("--seeds needs a seed; --epochs, --samples_per_epoch, --eval_every must be positive")
+    data = Path(args.data).resolve() if args.data else env_settings().synth_ir_dir
+    ensure_benchmark(data, SPLITS, "150", seed=0)
+    logging.getLogger("lib.study").info("study %s, seeds %s", args.study, seeds)
+    run_study(args.study, seeds, Budget(args.epochs, args.samples_per_epoch, args.eval_every), data,
+              Path(args.out).resolve(), args.threads)
+    print((REPO_ROOT / "docs" / "results" / f"{args.study}.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    run_cli(main)
