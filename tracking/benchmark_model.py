@@ -36,6 +36,13 @@ def max_abs_diff(a: dict[str, torch.Tensor], b: dict[str, torch.Tensor]) -> floa
     return max(float((a[k].float() - b[k].float()).abs().max()) for k in a if k in b)
 
 
+def forward_with_attention(model: nn.Module, inputs: tuple, explicit: bool) -> dict[str, torch.Tensor]:
+    """``model(*inputs)`` with explicit (True) or fused attention. Both variants run on the same module, so
+    they share the weights' memory and a timing difference is the attention's alone."""
+    set_explicit_attention(model, explicit)
+    return model(*inputs)
+
+
 class Encoder(nn.Module):
     """The blocks and final norm of a ViT backbone, applied to a token sequence (B, N, C) -> (B, N, C)."""
 
@@ -71,10 +78,9 @@ def main() -> int:
 
     with torch.inference_mode():
         fused_out = model(*inputs)
-    explicit_model = copy.deepcopy(model)
-    set_explicit_attention(explicit_model, True)
-    with torch.inference_mode():
-        explicit_out = explicit_model(*inputs)
+        set_explicit_attention(model, True)
+        explicit_out = model(*inputs)
+        set_explicit_attention(model, False)
     diff = max_abs_diff(fused_out, explicit_out)
     if diff > _TOLERANCE:
         raise CmrError(f"fused and explicit attention disagree: max abs diff {diff:.2e} > {_TOLERANCE:g}")
@@ -83,8 +89,8 @@ def main() -> int:
     tokens = torch.randn(1, fused_out["backbone_feat"].shape[1], model.backbone.embed_dim)
     encoder, bf16_encoder = Encoder(model.backbone), Encoder(bf16_model.backbone)
     ms = interleaved_latency_ms({
-        "explicit": functools.partial(explicit_model, *inputs),
-        "fused": functools.partial(model, *inputs),
+        "explicit": functools.partial(forward_with_attention, model, inputs, True),
+        "fused": functools.partial(forward_with_attention, model, inputs, False),
         "bf16": functools.partial(bf16_model, *bf16_inputs),
         "enc_fp32": functools.partial(encoder, tokens),
         "enc_bf16": functools.partial(bf16_encoder, tokens.to(torch.bfloat16)),
