@@ -48,6 +48,19 @@ def test_motion_encoder_shape_and_range() -> None:
     assert phi.block1[0].kernel_size == (3, 3) and phi.predict.kernel_size == (1, 1)
 
 
+def test_motion_encoder_eval_path_equals_the_modules() -> None:
+    torch.manual_seed(0)
+    phi = MotionEvidenceEncoder(hidden=16)
+    phi.train()
+    for _ in range(3):
+        phi(torch.rand(4, 1, 64, 64), (8, 8))  # moves the BatchNorm running statistics away from 0 / 1
+    phi.eval()
+    diff = torch.rand(2, 1, 64, 64)
+    with torch.no_grad():
+        reference = torch.sigmoid(phi.predict(phi.block2(phi.block1(diff))))
+        torch.testing.assert_close(phi(diff, (64, 64)), reference, atol=1e-5, rtol=1e-5)
+
+
 def test_raw_difference_motion_peaks_at_one() -> None:
     diff = torch.zeros(1, 1, 32, 32)
     diff[..., 8:12, 8:12] = 0.3

@@ -3,9 +3,9 @@
     python tracking/benchmark_tracking.py --config vitb_256 --precision fp32 bf16 [--frames 40] [--rounds 3]
 
 Both trackers get the same backbone and head weights (random: speed does not depend on them) and track the same
-in-memory synthetic sequence; for each precision the two trackers alternate in rounds of ``--frames`` frames, so
-a change of machine load hits both alike. Prints the median ``track()`` time per frame after ``--warmup`` frames
-and the ratio cmrtrack / ostrack as a markdown table.
+in-memory synthetic sequence side by side: frame by frame, ostrack's ``track()`` then cmrtrack's, so a change of
+machine load hits both alike. Each round restarts both trackers on the sequence. Prints the median ``track()``
+time per frame after ``--warmup`` frames of each round and the ratio cmrtrack / ostrack as a markdown table.
 """
 from __future__ import annotations
 
@@ -50,14 +50,18 @@ def make_trackers(config: str, precision: str) -> dict:
     return trackers
 
 
-def time_round(tracker, frames: list[np.ndarray], init_box: list[float], warmup: int) -> list[float]:
-    tracker.initialize(frames[0], {"init_bbox": init_box})
-    times = []
-    for image in frames[1:]:
-        start = time.perf_counter()
-        tracker.track(image)
-        times.append(time.perf_counter() - start)
-    return times[warmup:]
+def time_round(trackers: dict, frames: list[np.ndarray], init_box: list[float], warmup: int) -> dict[str, list]:
+    """Seconds per ``track()`` of each tracker, the trackers taking turns on every frame."""
+    for tracker in trackers.values():
+        tracker.initialize(frames[0], {"init_bbox": init_box})
+    times = {name: [] for name in trackers}
+    for index, image in enumerate(frames[1:]):
+        for name, tracker in trackers.items():
+            start = time.perf_counter()
+            tracker.track(image)
+            if index >= warmup:
+                times[name].append(time.perf_counter() - start)
+    return times
 
 
 def main() -> int:
@@ -72,8 +76,8 @@ def main() -> int:
         trackers = make_trackers(args.config, precision)
         times = {name: [] for name in trackers}
         for _ in range(args.rounds):
-            for name, tracker in trackers.items():
-                times[name] += time_round(tracker, frames, init_box, args.warmup)
+            for name, values in time_round(trackers, frames, init_box, args.warmup).items():
+                times[name] += values
         ms = {name: 1000 * statistics.median(t) for name, t in times.items()}
         rows.append((precision, ms["ostrack"], ms["cmrtrack"], ms["cmrtrack"] / ms["ostrack"]))
     print(f"{args.config}, {torch.get_num_threads()} threads, {args.rounds} x {args.frames} frames per tracker\n")
