@@ -34,6 +34,7 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--out", default=str(REPO_ROOT / "output" / "study"))
     parser.add_argument("--data", default=None, help="synthetic benchmark folder (default: env synth_ir_dir)")
     parser.add_argument("--threads", type=int, default=0, help="tracking worker processes")
+    parser.add_argument("--variants", default="", help="comma-separated variant names (default: all of the study)")
     parser.add_argument("--tables_only", action="store_true", help="only regenerate the table from the records")
     return parser.parse_args()
 
@@ -53,7 +54,8 @@ def main() -> int:
     ensure_benchmark(data, SPLITS, "150", seed=0)
     logging.getLogger("lib.study").info("study %s, seeds %s", args.study, seeds)
     run_study(args.study, seeds, Budget(args.epochs, args.samples_per_epoch, args.eval_every), data,
-              Path(args.out).resolve(), args.threads)
+              Path(args.out).resolve(), args.threads,
+              [v for v in args.variants.split(",") if v.strip()])
     print((REPO_ROOT / "docs" / "results" / f"{args.study}.md").read_text())
     return 0
 

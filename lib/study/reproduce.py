@@ -16,7 +16,7 @@ import statistics
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import matplotlib
 
@@ -29,6 +29,7 @@ from lib.study.pipeline import Run, load_split, track, train  # noqa: E402
 from lib.study.studies import Variant, get_study  # noqa: E402
 from lib.test.analysis.plots import save_figure  # noqa: E402
 from lib.test.analysis.report import evaluate_trackers, markdown_table  # noqa: E402
+from lib.utils.errors import ConfigError  # noqa: E402
 from lib.utils.io import atomic_write_json, atomic_write_text  # noqa: E402
 
 LOGGER = logging.getLogger("lib.study")
@@ -41,9 +42,9 @@ class Budget:
     """Training budget of every run: ``epochs`` x ``samples_per_epoch``; a checkpoint and a val evaluation every
     ``eval_every`` epochs (and after the last)."""
 
-    epochs: int = 24
+    epochs: int = 12
     samples_per_epoch: int = 2048
-    eval_every: int = 4
+    eval_every: int = 2
 
     def options(self) -> tuple[str, ...]:
         return (f"TRAIN.EPOCH={self.epochs}", f"DATA.TRAIN.SAMPLE_PER_EPOCH={self.samples_per_epoch}",
@@ -93,10 +94,17 @@ def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, ou
 
 
 def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out_root: Path,
-              threads: int = 0) -> None:
-    """Execute every missing run of ``study`` (a run whose JSON exists is skipped), then rebuild its table."""
-    for variant in get_study(study):
-        for seed in seeds:
+              threads: int = 0, only: Sequence[str] = ()) -> None:
+    """Execute every missing run of ``study`` (a run whose JSON exists is skipped), seed by seed so that an
+    interrupted study holds complete seeds, then rebuild its table. ``only`` restricts it to those variant names."""
+    variants = get_study(study)
+    unknown = sorted(set(only) - {v.name for v in variants})
+    if unknown:
+        raise ConfigError(f"--variants: {', '.join(unknown)} not in study {study!r}")
+    for seed in seeds:
+        for variant in variants:
+            if only and variant.name not in only:
+                continue
             if record_path(variant, seed).is_file():
                 LOGGER.info("%s seed %d: record found, skipped", variant.name, seed)
                 continue
