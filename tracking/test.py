@@ -24,6 +24,8 @@ from lib.test.evaluation.datasets import get_dataset
 from lib.test.evaluation.running import run_dataset
 from lib.test.evaluation.tracker import Tracker
 from lib.test.parameter import PRECISIONS
+from lib.test.tracker.basetracker import load_network
+from lib.utils.antiuav_io import check_sequence_name
 from lib.utils.errors import CheckpointError, ConfigError, run_cli
 
 logger = logging.getLogger("tracking.test")
@@ -64,7 +66,10 @@ def main() -> int:
                                                      precision=args.precision, save_dir=args.save_dir)
     if not params.checkpoint.is_file():
         raise CheckpointError(f"{params.checkpoint}: checkpoint file not found (train first or pass --checkpoint)")
+    if args.sequence is not None:
+        check_sequence_name(args.sequence, "--sequence")
     sequences = get_dataset(args.dataset, root=args.dataset_root, sequences=[args.sequence] if args.sequence else None)
+    load_network(params)  # a bad checkpoint is refused before anything is written
     tracker_def = Tracker(params, args.dataset, save_dir=args.save_dir, run_id=args.run_id)
     check_writable(tracker_def.results_dir)
     logger.info("%s %s on %s (%d sequences, %s, %s) -> %s", params.script, params.config_name, args.dataset,

@@ -1,8 +1,8 @@
 """Train a tracker: ``python tracking/train.py --script ostrack --config vit_tiny_synth --save_dir output``.
 
 ``--mode single`` trains in this process; ``--mode multiple --nproc_per_node N`` runs N DistributedDataParallel
-processes through ``python -m torch.distributed.run --standalone`` (gloo on CPU, where any N >= 1 is allowed;
-nccl on CUDA, at most one process per GPU). If a worker fails, torchrun stops all of them and this command exits
+processes through ``python -m torch.distributed.run --standalone`` (gloo on CPU, at most one process per
+usable core; nccl on CUDA, at most one process per GPU). If a worker fails, torchrun stops all of them and this command exits
 with torchrun's status after a one-line error. Training resumes from the newest complete checkpoint in
 ``<save_dir>/checkpoints/train/<script>/<config>/``.
 """
@@ -30,11 +30,15 @@ def parse_args() -> argparse.Namespace:
 
 
 def check_nproc(nproc: int) -> None:
-    """At least one process, and on CUDA no more processes than GPUs."""
+    """At least one process; on CUDA no more processes than GPUs, on the CPU no more than usable cores."""
     if nproc < 1:
         raise ConfigError(f"--nproc_per_node must be at least 1, got {nproc}")
-    if torch.cuda.is_available() and nproc > torch.cuda.device_count():
-        raise ConfigError(f"--nproc_per_node {nproc} exceeds the {torch.cuda.device_count()} available GPU(s)")
+    if torch.cuda.is_available():
+        devices, kind = torch.cuda.device_count(), "GPU(s)"
+    else:
+        devices, kind = len(os.sched_getaffinity(0)), "CPU core(s)"
+    if nproc > devices:
+        raise ConfigError(f"--nproc_per_node {nproc} exceeds the {devices} available {kind}")
 
 
 def worker_arguments(args: argparse.Namespace) -> list[str]:

@@ -17,6 +17,7 @@ from lib.test.analysis.responses import collect_responses, write_responses
 from lib.test.evaluation.datasets import get_dataset
 from lib.test.parameter import config_label
 from lib.train.admin.environment import env_settings
+from lib.utils.antiuav_io import check_sequence_name
 from lib.utils.errors import ConfigError, run_cli
 
 
@@ -58,6 +59,7 @@ def make_tracker(script: str, config: str, checkpoint: str | None, save_dir: str
 def main() -> int:
     args = parse_args()
     frames = parse_frames(args.frames)
+    check_sequence_name(args.sequence, "--sequence")
     sequence = get_dataset(args.dataset, root=args.dataset_root, sequences=[args.sequence])[0]
     tracker = make_tracker(args.script, args.config, args.checkpoint, args.save_dir, args.cfg_options)
     baseline = None

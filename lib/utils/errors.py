@@ -35,7 +35,7 @@ def fail(message: str, code: int = 2) -> NoReturn:
 
 
 def run_cli(main: Callable[[], int | None]) -> None:
-    """Run ``main`` and turn :class:`CmrError` (and a few OS errors) into one-line messages and exit code 2.
+    """Run ``main`` and turn :class:`CmrError` (and OS errors that name a file) into one-line messages and exit code 2.
 
     KeyboardInterrupt exits with 130 and no traceback.
     """
@@ -44,10 +44,10 @@ def run_cli(main: Callable[[], int | None]) -> None:
         code = main()
     except CmrError as err:
         fail(str(err))
-    except PermissionError as err:
-        fail(f"{err.filename}: permission denied")
-    except FileNotFoundError as err:
-        fail(f"{err.filename}: no such file or directory")
+    except OSError as err:
+        if err.filename is None:
+            raise
+        fail(f"{err.filename}: {(err.strerror or type(err).__name__).lower()}")
     except KeyboardInterrupt:
         fail("interrupted", code=130)
     raise SystemExit(code or 0)
