@@ -5,6 +5,8 @@ import dataclasses
 import json
 import logging
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import cv2
@@ -194,6 +196,51 @@ def test_same_seed_same_batches_any_worker_count(tiny_antiuav: Path) -> None:
     assert not torch.equal(first["search_images"], next(iter(other))["search_images"])
     val0.set_epoch(5)
     assert_same(next(iter(val0)), next(iter(val2)))
+
+
+WORKERS_AFTER_THREADED_WORK = """
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path[:0] = [{root!r}, {tests!r}]
+from conftest import write_tiny_dataset
+from lib.registry import get_script
+from lib.train.admin.environment import make_settings
+from lib.train.base_functions import build_dataloaders
+
+
+def main() -> None:
+    root = Path(sys.argv[1])
+    write_tiny_dataset(root / "Anti-UAV410", {{"train": 2, "val": 1}})
+    image = np.random.default_rng(0).random((1500, 1500), dtype=np.float32)
+    for _ in range(3):  # OpenCV's thread pool is now running in this process, as after tracking
+        cv2.GaussianBlur(cv2.resize(image, (1200, 1200)), (15, 15), 3)
+    cfg = get_script("ostrack").load_config("vit_tiny_synth", [
+        "DATA.TRAIN.DATASETS_NAME=[ANTIUAV410_train]", "DATA.VAL.DATASETS_NAME=[ANTIUAV410_val]",
+        "TRAIN.NUM_WORKER=2", "TRAIN.BATCH_SIZE=2", "DATA.TRAIN.SAMPLE_PER_EPOCH=4", "DATA.VAL.SAMPLE_PER_EPOCH=2"])
+    train, _ = build_dataloaders(cfg, 0, settings=make_settings(root, root, root / "out"))
+    train.set_epoch(1)
+    print(tuple(next(iter(train))["search_images"].shape))
+
+
+if __name__ == "__main__":
+    main()
+"""
+
+
+def test_workers_start_after_multithreaded_work_in_the_parent(tmp_path: Path) -> None:
+    """Forked workers hang in OpenCV once the parent has used its thread pool (train, track, train again in one
+    process, as the study does); the loader starts its workers as fresh interpreters instead."""
+    script = tmp_path / "workers_after_threads.py"
+    tests = Path(__file__).resolve().parent
+    script.write_text(WORKERS_AFTER_THREADED_WORK.format(root=str(tests.parent), tests=str(tests)))
+    done = subprocess.run([sys.executable, str(script), str(tmp_path / "data")], capture_output=True, text=True,
+                          timeout=120, check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "(2, 3, 128, 128)"
 
 
 def test_ranks_split_the_epoch(tiny_antiuav: Path) -> None:

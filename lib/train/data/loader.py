@@ -49,6 +49,12 @@ class EpochSampler(Sampler):
         return len(self.distributed) if self.distributed is not None else self.num_samples
 
 
+WORKER_START = "spawn"
+"""Workers start as fresh interpreters: a forked worker inherits the thread pools of OpenCV and OpenMP in whatever
+state the parent left them, and hangs in its first call into them once the parent has run multithreaded work
+(tracking, then training again in one process, as the study does)."""
+
+
 def init_worker(worker_id: int) -> None:
     """Keep each DataLoader worker on one thread (torch and OpenCV); the data do not depend on it."""
     del worker_id
@@ -75,7 +81,8 @@ class LTRLoader(DataLoader):
                  num_workers: int, seed: int) -> None:
         super().__init__(dataset, batch_size=batch_size, sampler=sampler, num_workers=num_workers,
                          drop_last=True, pin_memory=torch.cuda.is_available(), worker_init_fn=init_worker,
-                         persistent_workers=num_workers > 0, generator=torch.Generator().manual_seed(seed))
+                         persistent_workers=num_workers > 0, generator=torch.Generator().manual_seed(seed),
+                         multiprocessing_context=WORKER_START if num_workers > 0 else None)
         self.name = name
         self.training = training
 
