@@ -2,11 +2,18 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 import torch
 
-from lib.registry import get_script
+from conftest import write_tiny_dataset
+from lib.registry import REPO_ROOT, get_script
+from lib.train.train_script import TrainRequest, run
+from lib.train.trainers.base_trainer import read_loss_log
+from lib.utils.checkpoint import safe_load
 from lib.train.actors.cmrtrack import CMRTrackActor, weighted_response
 from lib.utils.focal_loss import focal_loss
 
@@ -152,19 +159,76 @@ def test_zero_weight_removes_a_term() -> None:
     assert "Loss/rel" in stats and "Loss/cf" in stats
 
 
-def test_baseline_actor_is_unchanged_by_the_plugin() -> None:
-    """ostrack gives the same outputs and losses whether or not the plugin's modules were imported and built."""
-    cfg = OST.load_config("vit_tiny_synth")
+BASELINE_REFERENCE = """
+import sys
+
+import torch
+
+sys.path.insert(0, {root!r})
+from lib.registry import get_script
+
+spec = get_script("ostrack")
+cfg = spec.load_config("vit_tiny_synth")
+torch.manual_seed(0)
+actor = spec.actor_class()(spec.build_model(cfg, training=True), cfg)
+actor.train()
+data = torch.load(sys.argv[1], weights_only=True)
+loss, stats = actor(data)
+actor.net.eval()
+with torch.no_grad():
+    out = actor.net(data["template_images"], data["search_images"])
+assert not any(name.startswith("lib.models.cmr") or name.endswith("cmrtrack") for name in sys.modules)
+torch.save({{"loss": loss.detach(), "stats": stats, "score_map": out["score_map"], "pred_boxes": out["pred_boxes"]}},
+           sys.argv[2])
+"""
+
+
+def test_baseline_is_unchanged_by_the_plugin(tmp_path: Path) -> None:
+    """ostrack's losses and outputs in this process, where the plugin is imported and built, equal those of a
+    process that never imported it."""
     data = tiny_batch()
-
-    def run() -> tuple[torch.Tensor, dict]:
-        torch.manual_seed(0)
-        net = OST.build_model(cfg, training=True)
-        actor = OST.actor_class()(net, cfg)
-        actor.train()
-        return actor(data)
-
-    before = run()
+    torch.save(data, tmp_path / "batch.pt")
+    script = tmp_path / "reference.py"
+    script.write_text(BASELINE_REFERENCE.format(root=str(REPO_ROOT)))
+    done = subprocess.run([sys.executable, str(script), str(tmp_path / "batch.pt"), str(tmp_path / "ref.pt")],
+                          capture_output=True, text=True, timeout=120, check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    reference = torch.load(tmp_path / "ref.pt", weights_only=True)
     CMR.build_model(small_cfg(), training=True)
-    after = run()
-    assert torch.equal(before[0], after[0]) and before[1] == after[1]
+    cfg = OST.load_config("vit_tiny_synth")
+    torch.manual_seed(0)
+    actor = OST.actor_class()(OST.build_model(cfg, training=True), cfg)
+    actor.train()
+    loss, stats = actor(data)
+    actor.net.eval()
+    with torch.no_grad():
+        out = actor.net(data["template_images"], data["search_images"])
+    assert torch.equal(loss.detach(), reference["loss"]) and stats == reference["stats"]
+    assert torch.equal(out["score_map"], reference["score_map"])
+    assert torch.equal(out["pred_boxes"], reference["pred_boxes"])
+
+
+def test_tiny_config_trains_through_the_trainer(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A few optimiser steps of cmrtrack on real crops with history frames: every term logged and finite, the
+    motion encoder and fusion learn, and the checkpoint holds them under their own names."""
+    write_tiny_dataset(tmp_path / "data" / "Anti-UAV410", {"train": 2, "val": 1})
+    monkeypatch.setenv("CMRTRACK_DATA_DIR", str(tmp_path / "data"))
+    options = ("DATA.TRAIN.DATASETS_NAME=[ANTIUAV410_train]", "DATA.VAL.DATASETS_NAME=[ANTIUAV410_val]",
+               "DATA.TRAIN.SAMPLE_PER_EPOCH=16", "DATA.VAL.SAMPLE_PER_EPOCH=4", "TRAIN.BATCH_SIZE=4",
+               "TRAIN.NUM_WORKER=0", "TRAIN.EPOCH=2")
+    run(TrainRequest(script="cmrtrack", config="vit_tiny_synth", save_dir=tmp_path / "out", seed=0,
+                     cfg_options=options))
+    records = read_loss_log(tmp_path / "out" / "logs" / "cmrtrack-vit_tiny_synth.losses.jsonl")
+    assert [(r["epoch"], r["iter"]) for r in records] == [(e, i) for e in (1, 2) for i in (1, 2, 3, 4)]
+    terms = ("Loss/total", "Loss/location", "Loss/giou", "Loss/l1", "Loss/motion", "Loss/cf", "Loss/cf_bg",
+             "Loss/rel", "Loss/fusion")
+    assert all(math.isfinite(r[term]) for r in records for term in terms)
+    state = safe_load(tmp_path / "out" / "checkpoints" / "train" / "cmrtrack" / "vit_tiny_synth"
+                      / "CMRTrack_ep0002.pth.tar")
+    torch.manual_seed(0)
+    initial = CMR.build_model(CMR.load_config("vit_tiny_synth", list(options)), training=True).state_dict()
+    assert set(state["net"]) == set(initial)
+    for prefix in ("motion_encoder.", "score_fusion.", "backbone.", "box_head."):
+        changed = [k for k in initial if k.startswith(prefix) and initial[k].is_floating_point()
+                   and not torch.equal(initial[k], state["net"][k])]
+        assert changed, prefix
