@@ -201,27 +201,44 @@ def test_token_modulation_changes_search_tokens_only() -> None:
     assert torch.equal(out["backbone_feat"], feat)
 
 
-@pytest.mark.parametrize("name, check", [
-    ("no_counterfactual", lambda cfg, m: not cfg.MODEL.CMR.COUNTERFACTUAL and cfg.TRAIN.CF_WEIGHT == 0
-     and cfg.TRAIN.CF_BG_WEIGHT == 0),
-    ("no_token_modulation", lambda cfg, m: m.alpha == 0.0),
-    ("no_score_fusion", lambda cfg, m: m.score_fusion is None and cfg.TRAIN.FUSION_WEIGHT == 0),
-    ("no_reliability_supervision", lambda cfg, m: cfg.TRAIN.REL_WEIGHT == 0 and m.score_fusion.reliability is not None),
-    ("raw_difference", lambda cfg, m: isinstance(m.motion_encoder, RawDifferenceMotion)
-     and m.score_fusion.reliability is None),
-    ("supervised_motion", lambda cfg, m: isinstance(m.motion_encoder, MotionEvidenceEncoder)
-     and m.score_fusion.reliability is None and cfg.TRAIN.CF_WEIGHT == 0 and cfg.TRAIN.MOTION_WEIGHT > 0),
-    ("fusion_without_reliability", lambda cfg, m: m.score_fusion.reliability is None and cfg.TRAIN.CF_WEIGHT > 0),
-    ("erase_zero", lambda cfg, m: cfg.MODEL.CMR.ERASE_MODE == "zero"),
-    ("erase_noise", lambda cfg, m: cfg.MODEL.CMR.ERASE_MODE == "noise"),
-    ("erase_blur", lambda cfg, m: cfg.MODEL.CMR.ERASE_MODE == "blur"),
-    ("erase_local_mean", lambda cfg, m: cfg.MODEL.CMR.ERASE_MODE == "local_mean"),
-])
-def test_ablation_configs_switch_what_they_claim(name: str, check) -> None:
+CF_OFF = {"MODEL.CMR.COUNTERFACTUAL": False, "TRAIN.CF_WEIGHT": 0.0, "TRAIN.CF_BG_WEIGHT": 0.0}
+ABLATIONS = {  # name: (every config value it changes, a check of the model it builds)
+    "no_counterfactual": (CF_OFF, lambda m: m.score_fusion.reliability is not None),
+    "no_token_modulation": ({"MODEL.CMR.TOKEN_MODULATION": False}, lambda m: m.alpha == 0.0),
+    "no_score_fusion": ({"MODEL.CMR.SCORE_FUSION": False, "TRAIN.FUSION_WEIGHT": 0.0, "TRAIN.REL_WEIGHT": 0.0},
+                        lambda m: m.score_fusion is None),
+    "no_reliability_supervision": ({"TRAIN.REL_WEIGHT": 0.0}, lambda m: m.score_fusion.reliability is not None),
+    "raw_difference": ({**CF_OFF, "MODEL.CMR.MOTION_SOURCE": "raw_difference", "MODEL.CMR.RELIABILITY": "fixed",
+                        "TRAIN.MOTION_WEIGHT": 0.0, "TRAIN.REL_WEIGHT": 0.0},
+                       lambda m: isinstance(m.motion_encoder, RawDifferenceMotion) and m.score_fusion.reliability is None),
+    "supervised_motion": ({**CF_OFF, "MODEL.CMR.RELIABILITY": "fixed", "TRAIN.REL_WEIGHT": 0.0},
+                          lambda m: isinstance(m.motion_encoder, MotionEvidenceEncoder)
+                          and m.score_fusion.reliability is None),
+    "fusion_without_reliability": ({"MODEL.CMR.RELIABILITY": "fixed", "TRAIN.REL_WEIGHT": 0.0},
+                                   lambda m: m.score_fusion.reliability is None),
+    **{f"erase_{mode}": ({"MODEL.CMR.ERASE_MODE": mode}, lambda m: True)
+       for mode in ("zero", "noise", "blur", "local_mean")},
+}
+
+
+def flatten(node: dict, prefix: str = "") -> dict:
+    """``{"MODEL.CMR.ALPHA": 0.5, ...}`` of a nested config dict."""
+    flat = {}
+    for key, value in node.items():
+        if isinstance(value, dict):
+            flat.update(flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+@pytest.mark.parametrize("name", sorted(ABLATIONS))
+def test_ablation_configs_switch_what_they_claim_and_nothing_else(name: str) -> None:
+    changes, check = ABLATIONS[name]
     cfg = CMR.load_config(f"ablations/{name}")
-    full = tiny_cfg()
-    assert check(cfg, CMR.build_model(cfg, training=False))
-    assert cfg.DATA == full.DATA and cfg.TEST == full.TEST and cfg.MODEL.BACKBONE == full.MODEL.BACKBONE
+    ours, full = flatten(cfg.to_dict()), flatten(tiny_cfg().to_dict())
+    assert {k: v for k, v in ours.items() if full[k] != v} == changes
+    assert check(CMR.build_model(cfg, training=False))
 
 
 @pytest.mark.parametrize("config", ["vitb_256", "vit_tiny_synth"])
@@ -238,3 +255,8 @@ def test_cmrtrack_configs_equal_the_baseline_outside_the_plugin(config: str) -> 
 def test_invalid_plugin_choice_names_the_key() -> None:
     with pytest.raises(ConfigError, match="MODEL.CMR.MOTION_SOURCE"):
         CMR.build_model(tiny_cfg("MODEL.CMR.MOTION_SOURCE=optical_flow"), training=False)
+
+
+def test_every_ablation_config_is_checked() -> None:
+    folder = REPO_ROOT / "experiments" / "cmrtrack" / "ablations"
+    assert sorted(p.stem for p in folder.glob("*.yaml")) == sorted(ABLATIONS)
