@@ -7,6 +7,7 @@ else is a :class:`~lib.utils.errors.ConfigError` naming the key and the file.
 from __future__ import annotations
 
 import copy
+import re
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
@@ -53,6 +54,9 @@ class ConfigNode(dict):
         return node
 
 
+_FLOAT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
 def _coerce(key: str, default: Any, value: Any, source: str) -> Any:
     """Check that ``value`` may replace ``default`` at ``key``; return it (ints widen to floats)."""
     if default is None:
@@ -62,6 +66,8 @@ def _coerce(key: str, default: Any, value: Any, source: str) -> Any:
             return value
     elif isinstance(default, float):
         if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        if isinstance(value, str) and _FLOAT.match(value.strip()):  # PyYAML reads "1e-3" as a string
             return float(value)
     elif isinstance(default, int):
         if isinstance(value, int) and not isinstance(value, bool):
@@ -135,14 +141,15 @@ def merge_experiment_file(cfg: ConfigNode, path: str | Path, _seen: tuple[Path, 
 
 
 def parse_cfg_options(options: Iterable[str] | None) -> dict:
-    """Turn ``["TRAIN.LR=1e-3", "MODEL.CMR.ALPHA=0"]`` into a nested dict; values are parsed as yaml."""
+    """Turn ``["TRAIN.LR=1e-3", "MODEL.CMR.ALPHA=0"]`` into a nested dict; values are parsed as yaml, and an empty
+    value (``MODEL.PRETRAIN_FILE=``) is the empty string."""
     nested: dict = {}
     for option in options or []:
         if "=" not in option:
             raise ConfigError(f"--cfg-options: expected KEY=VALUE, got {option!r}")
         key, raw = option.split("=", 1)
         try:
-            value = yaml.safe_load(raw)
+            value = yaml.safe_load(raw) if raw.strip() else ""
         except yaml.YAMLError as err:
             raise ConfigError(f"--cfg-options: cannot parse value of {key}: {raw!r}") from err
         node = nested
