@@ -32,17 +32,20 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
     monkeypatch.setitem(STUDIES, "main", (variant,))
     data = study_env / "data" / "synth_ir"
     record = execute_run(variant, 0, TINY, data, study_env / "out")
-    path = record_path(variant, 0)
+    path = record_path(variant, 0, TINY)
+    assert path.name == "ostrack__seed0__2x32v1.json"
     assert path.is_file() and json.loads(path.read_text()) == json.loads(json.dumps(record))
     assert set(record["val_auc"]) == {"1", "2"} and record["chosen_epoch"] in (1, 2)
     assert 0.0 <= record["test"]["auc"] <= 100.0 and record["sequences"] == {"val": 1, "test": 1}
-    assert (study_env / "out" / "ostrack" / "seed0" / "checkpoints").is_dir()
     mtime = path.stat().st_mtime_ns
     run_study("main", [0], TINY, data, study_env / "out")
     assert path.stat().st_mtime_ns == mtime
-    table = study_table("main")
+    assert f"{record['test']['auc']:.1f}" not in study_table("main")  # the default budget has no runs
+    table = study_table("main", TINY)
     assert "OSTrack baseline" in table and f"{record['test']['auc']:.1f}" in table
-    assert (study_env / "results" / "main.md").is_file() and (study_env / "results" / "main_val_auc.png").is_file()
+    assert (study_env / "results" / "main__2x32v1.md").is_file()
+    assert (study_env / "results" / "main__2x32v1_val_auc.png").is_file()
+    assert (study_env / "out" / "ostrack" / "seed0__2x32v1" / "checkpoints").is_dir()
 
 
 def test_every_study_variant_loads_and_unknown_studies_are_refused() -> None:

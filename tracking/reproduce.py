@@ -41,8 +41,9 @@ def parse_args() -> argparse.Namespace:
 
 def main() -> int:
     args = parse_args()
+    budget = Budget(args.epochs, args.samples_per_epoch, args.eval_every)
     if args.tables_only:
-        print(write_tables(args.study).read_text())
+        print(write_tables(args.study, budget).read_text())
         return 0
     try:
         seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
@@ -53,10 +54,9 @@ def main() -> int:
     data = Path(args.data).resolve() if args.data else env_settings().synth_ir_dir
     ensure_benchmark(data, SPLITS, "150", seed=0)
     logging.getLogger("lib.study").info("study %s, seeds %s", args.study, seeds)
-    run_study(args.study, seeds, Budget(args.epochs, args.samples_per_epoch, args.eval_every), data,
-              Path(args.out).resolve(), args.threads,
-              [v for v in args.variants.split(",") if v.strip()])
-    print((REPO_ROOT / "docs" / "results" / f"{args.study}.md").read_text())
+    tables = run_study(args.study, seeds, budget, data, Path(args.out).resolve(), args.threads,
+                       [v for v in args.variants.split(",") if v.strip()])
+    print(tables.read_text())
     return 0
 
 

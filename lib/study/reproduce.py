@@ -53,9 +53,17 @@ class Budget:
     def eval_epochs(self) -> list[int]:
         return sorted(set(range(self.eval_every, self.epochs + 1, self.eval_every)) | {self.epochs})
 
+    @property
+    def suffix(self) -> str:
+        """``""`` for the default budget, else ``"__<epochs>x<samples>v<eval_every>"``: runs and tables of another
+        budget are kept apart from the default study's."""
+        if self == Budget():
+            return ""
+        return f"__{self.epochs}x{self.samples_per_epoch}v{self.eval_every}"
 
-def record_path(variant: Variant, seed: int) -> Path:
-    return RESULTS_DIR / "runs" / f"{variant.name}__seed{seed}.json"
+
+def record_path(variant: Variant, seed: int, budget: Budget = Budget()) -> Path:
+    return RESULTS_DIR / "runs" / f"{variant.name}__seed{seed}{budget.suffix}.json"
 
 
 def _scores(sequences: list, results_dir: Path, name: str) -> dict[str, float]:
@@ -70,7 +78,7 @@ def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, ou
                 threads: int = 0) -> dict[str, Any]:
     """Train, select the epoch on ``synth_ir_val`` by AUC, score ``synth_ir_test``; write and return the record."""
     run = Run(name=variant.name, script=variant.script, config=variant.config, seed=seed,
-              save_dir=out_root / variant.name / f"seed{seed}", cfg_options=variant.cfg_options + budget.options())
+              save_dir=out_root / variant.name / f"seed{seed}{budget.suffix}", cfg_options=variant.cfg_options + budget.options())
     started = time.perf_counter()
     train(run)
     trained = time.perf_counter()
@@ -88,15 +96,16 @@ def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, ou
         "chosen_epoch": chosen, "test": test, "sequences": {"val": len(val_sequences), "test": len(test_sequences)},
         "wall_time_s": {"train": round(trained - started, 1), "evaluate": round(time.perf_counter() - trained, 1)},
     }
-    atomic_write_json(record_path(variant, seed), record, indent=1)
+    atomic_write_json(record_path(variant, seed, budget), record, indent=1)
     LOGGER.info("%s seed %d: test AUC %.1f (epoch %d)", variant.name, seed, test["auc"], chosen)
     return record
 
 
 def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out_root: Path,
-              threads: int = 0, only: Sequence[str] = ()) -> None:
+              threads: int = 0, only: Sequence[str] = ()) -> Path:
     """Execute every missing run of ``study`` (a run whose JSON exists is skipped), seed by seed so that an
-    interrupted study holds complete seeds, then rebuild its table. ``only`` restricts it to those variant names."""
+    interrupted study holds complete seeds, then rebuild its table and return its path. ``only`` restricts it to
+    those variant names."""
     variants = get_study(study)
     unknown = sorted(set(only) - {v.name for v in variants})
     if unknown:
@@ -105,24 +114,25 @@ def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out
         for variant in variants:
             if only and variant.name not in only:
                 continue
-            if record_path(variant, seed).is_file():
+            if record_path(variant, seed, budget).is_file():
                 LOGGER.info("%s seed %d: record found, skipped", variant.name, seed)
                 continue
             LOGGER.info("%s seed %d: training %s/%s %s", variant.name, seed, variant.script, variant.config,
                         " ".join(variant.cfg_options))
             execute_run(variant, seed, budget, data_root, out_root, threads)
-    write_tables(study)
+    return write_tables(study, budget)
 
 
-def load_records(variant: Variant) -> list[dict[str, Any]]:
-    """The finished runs of ``variant`` whose settings equal its current definition, by seed."""
+def load_records(variant: Variant, budget: Budget = Budget()) -> list[dict[str, Any]]:
+    """The finished runs of ``variant`` with ``budget`` whose settings equal its current definition, by seed."""
     records = []
     for path in sorted((RESULTS_DIR / "runs").glob(f"{variant.name}__seed*.json")):
         record = json.loads(path.read_text())
         if record["variant"]["script"] == variant.script and record["variant"]["config"] == variant.config \
-                and tuple(record["variant"]["cfg_options"]) == variant.cfg_options:
+                and tuple(record["variant"]["cfg_options"]) == variant.cfg_options \
+                and record["budget"] == asdict(budget):
             records.append(record)
-    return records
+    return sorted(records, key=lambda r: r["seed"])
 
 
 def _mean_std(values: list[float]) -> str:
@@ -138,14 +148,14 @@ def _reference(study: str) -> Variant:
     return variants[0] if variants[0].name == "ostrack" else variants[-1]
 
 
-def study_table(study: str) -> str:
+def study_table(study: str, budget: Budget = Budget()) -> str:
     """Markdown table: per variant the test scores (mean ± std over seeds), ΔAUC to the reference row, the
     seeds, the chosen epochs and the paper's numbers."""
     reference = _reference(study)
-    ref_auc = [r["test"]["auc"] for r in load_records(reference)]
+    ref_auc = [r["test"]["auc"] for r in load_records(reference, budget)]
     rows = []
     for variant in get_study(study):
-        records = load_records(variant)
+        records = load_records(variant, budget)
         cells = [variant.label]
         for key in METRICS:
             cells.append(_mean_std([r["test"][key] for r in records]))
@@ -161,12 +171,12 @@ def study_table(study: str) -> str:
     return markdown_table(header, rows)
 
 
-def val_curve_figure(study: str) -> Figure:
+def val_curve_figure(study: str, budget: Budget = Budget()) -> Figure:
     """Val AUC over training epochs of every run of ``study``."""
     fig = Figure(figsize=(7, 4.5))
     ax = fig.subplots()
     for variant in get_study(study):
-        for record in load_records(variant):
+        for record in load_records(variant, budget):
             epochs = sorted(int(e) for e in record["val_auc"])
             ax.plot(epochs, [record["val_auc"][str(e)] for e in epochs], marker="o",
                     label=f"{variant.label}, seed {record['seed']}")
@@ -178,19 +188,23 @@ def val_curve_figure(study: str) -> Figure:
     return fig
 
 
-def write_tables(study: str) -> Path:
-    """Write ``docs/results/<study>.md`` and ``docs/results/<study>_val_auc.png`` from the run records."""
-    records = [r for v in get_study(study) for r in load_records(v)]
+def write_tables(study: str, budget: Budget = Budget()) -> Path:
+    """Write ``docs/results/<study><suffix>.md`` and ``..._val_auc.png`` from the run records of ``budget``."""
+    records = [r for v in get_study(study) for r in load_records(v, budget)]
+    name = f"{study}{budget.suffix}"
     budgets = sorted({tuple(sorted(r["budget"].items())) for r in records})
     wall = sum(r["wall_time_s"]["train"] + r["wall_time_s"]["evaluate"] for r in records)
-    lines = [f"# Study `{study}` (generated by `python tracking/reproduce.py --study {study}`)", "",
+    command = f"python tracking/reproduce.py --study {study}" + (
+        "" if not budget.suffix else f" --epochs {budget.epochs} --samples_per_epoch {budget.samples_per_epoch} "
+                                     f"--eval_every {budget.eval_every}")
+    lines = [f"# Study `{study}` (generated by `{command}`)", "",
              "Synthetic benchmark `data/synth_ir` (seed 0, train 40 / val 8 / test 20 sequences of 150 frames); "
              "epoch chosen by val AUC, test split scored once. Scores in percent, mean ± std over seeds.", "",
-             study_table(study), "",
+             study_table(study, budget), "",
              f"Budgets: {[dict(b) for b in budgets]}; {len(records)} runs, {wall / 60:.0f} min of wall time "
              "(training and evaluation) on the machine that ran them.", "",
-             f"![val AUC]({study}_val_auc.png)", ""]
-    path = RESULTS_DIR / f"{study}.md"
+             f"![val AUC]({name}_val_auc.png)", ""]
+    path = RESULTS_DIR / f"{name}.md"
     atomic_write_text(path, "\n".join(lines))
-    save_figure(val_curve_figure(study), RESULTS_DIR / f"{study}_val_auc.png")
+    save_figure(val_curve_figure(study, budget), RESULTS_DIR / f"{name}_val_auc.png")
     return path
