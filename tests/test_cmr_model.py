@@ -11,7 +11,7 @@ from lib.models.cmr.counterfactual import ERASE_MODES, TargetEraser, box_mask
 from lib.models.cmr.fusion import ScoreFusion, logit, reliability_features, soft_argmax
 from lib.models.cmr.motion import DifferenceMap, MotionEvidenceEncoder, RawDifferenceMotion
 from lib.models.ostrack import build_ostrack
-from lib.registry import get_script
+from lib.registry import REPO_ROOT, get_script
 from lib.utils.errors import ConfigError
 
 MEAN = [0.485, 0.456, 0.406]
