@@ -11,6 +11,8 @@ import pytest
 from lib.synthetic import FrameRange, generate_dataset, iter_sequence, simulate_sequence
 from lib.synthetic.stats import CHECKS, compute_statistics, read_dataset
 from lib.synthetic.writer import CONFIG_FILE
+from lib.test.evaluation.datasets import get_dataset
+from lib.train.dataset.antiuav410 import AntiUAV410
 from lib.utils.antiuav_io import ATTRIBUTES, list_sequences, load_sequence, parse_labels, read_attributes
 from lib.utils.errors import CmrError
 
@@ -51,6 +53,17 @@ def test_layout_read_by_antiuav_io(small_set: Path) -> None:
     image = cv2.imread(str(frames[0]), cv2.IMREAD_UNCHANGED)
     assert image.shape == (512, 640, 3) and image.dtype == np.uint8
     assert np.abs(image[..., 0].astype(int) - image[..., 2]).max() <= 2
+
+
+def test_platform_dataset_classes_read_the_output(small_set: Path) -> None:
+    """The training dataset class and the test-time dataset read the generator's output unchanged."""
+    train = AntiUAV410(small_set, "train", "SYNTH_IR_train")
+    assert train.get_num_sequences() == 2 and train.get_sequence_name(0) == "synth_train_0000"
+    frames, anno = train.get_frames(0, [0, 4])
+    assert len(frames) == 2 and frames[0].shape == (512, 640, 3) and len(anno["bbox"]) == 2
+    test = get_dataset("synth_ir_test", root=small_set)
+    assert [seq.name for seq in test] == ["synth_test_0000"] and test[0].attributes is not None
+    assert sum(1 for _ in test[0].iter_frames()) == test[0].num_frames == 5
 
 
 def test_in_memory_api_matches_labels() -> None:

@@ -13,6 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -146,6 +147,29 @@ def test_tracker_follows_the_target(tiny_antiuav: Path) -> None:
     assert result.boxes[0] == seq.labels.boxes[0].tolist()
     overlaps = [iou(box, gt.tolist()) for box, gt in zip(result.boxes[1:], seq.labels.boxes[1:])]
     assert min(overlaps) > 0.5, overlaps
+
+
+def test_older_anti_uav_video_layout_is_read_and_tracked(tiny_antiuav: Path, tmp_path: Path) -> None:
+    """``antiuav_test``: ``<seq>/infrared.mp4`` + ``infrared.json`` with the same keys; a video shorter than its
+    labels fails with one line naming the file."""
+    source = get_dataset("antiuav410_test", root=tiny_antiuav, sequences=["seq_000"])[0]
+    seq_dir = tmp_path / "test" / "clip"
+    seq_dir.mkdir(parents=True)
+    frames = list(source.iter_frames())
+    writer = cv2.VideoWriter(str(seq_dir / "infrared.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 25,
+                             (frames[0].shape[1], frames[0].shape[0]))
+    for frame in frames:
+        writer.write(frame)
+    writer.release()
+    labels = json.loads((tiny_antiuav / "test" / "seq_000" / "IR_label.json").read_text())
+    (seq_dir / "infrared.json").write_text(json.dumps(labels))
+    seq = get_dataset("antiuav_test", root=tmp_path)[0]
+    assert seq.name == "clip" and seq.num_frames == len(frames)
+    result = track_sequence(fake_tracker(), seq)
+    assert min(iou(b, g.tolist()) for b, g in zip(result.boxes[1:], seq.labels.boxes[1:])) > 0.5
+    (seq_dir / "infrared.json").write_text(json.dumps({k: v + v[-1:] for k, v in labels.items()}))
+    with pytest.raises(DataError, match="infrared.mp4: video ends at frame 12, labels cover 13"):
+        track_sequence(fake_tracker(), get_dataset("antiuav_test", root=tmp_path)[0])
 
 
 def test_tracker_fails_to_follow_with_a_wrong_window_mapping(tiny_antiuav: Path, monkeypatch) -> None:

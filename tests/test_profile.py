@@ -1,0 +1,33 @@
+"""tracking/profile_model.py: MAC counting by hand on a small network, and the command's report."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import torch
+from torch import nn
+
+from conftest import ROOT
+
+sys.path.insert(0, str(ROOT / "tracking"))
+from profile_model import count_parameters, macs_all_ops, macs_conv_linear  # noqa: E402
+
+
+def test_conv_linear_macs_by_hand() -> None:
+    net = nn.Sequential(nn.Conv2d(3, 8, 3, padding=1), nn.ReLU(), nn.Flatten(), nn.Linear(8 * 4 * 4, 10))
+    inputs = (torch.randn(1, 3, 4, 4),)
+    assert macs_conv_linear(net, inputs) == 4 * 4 * 8 * 3 * 9 + 128 * 10
+    assert macs_all_ops(net, inputs) == 4 * 4 * 8 * 3 * 9 + 128 * 10  # FlopCounterMode counts only these here
+    assert count_parameters(net) == 8 * 27 + 8 + 128 * 10 + 10
+
+
+def test_command_reports_parameters_macs_and_latency() -> None:
+    done = subprocess.run([sys.executable, str(ROOT / "tracking" / "profile_model.py"), "--script", "cmrtrack",
+                           "--config", "vit_tiny_synth", "--runs", "1", "--warmup", "0", "--precision", "fp32"],
+                          capture_output=True, text=True, timeout=120, check=False, cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-2000:]
+    lines = done.stdout.splitlines()
+    assert any(line.startswith("parameters: ") for line in lines)
+    assert any(line.startswith("MACs, all operations") for line in lines)
+    assert any(line.startswith("MACs, conv/linear layers only") for line in lines)
+    assert any(line.startswith("latency fp32: ") for line in lines)
