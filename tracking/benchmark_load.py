@@ -103,6 +103,45 @@ def _rate(samples: int, seconds: float) -> float:
     return samples / max(seconds, 1e-9)
 
 
+def _loader_rate(loader: Any, batches: int, warmup: int, batch: int) -> float:
+    """Samples per second of ``loader`` alone, after ``warmup`` batches."""
+    loader.set_epoch(1)
+    stamps = []
+    for _ in loader:
+        stamps.append(time.perf_counter())
+        if len(stamps) == warmup + batches + 1:
+            break
+    return _rate(batches * batch, stamps[-1] - stamps[warmup])
+
+
+def _step_rate(trainer: LTRTrainer, held: dict, batches: int, warmup: int, batch: int) -> float:
+    """Samples per second of the training step alone, on one batch held in memory."""
+    for i in range(warmup):
+        trainer.step(held, True, i + 1)
+    start = time.perf_counter()
+    for i in range(batches):
+        trainer.step(held, True, i + 1)
+    return _rate(batches * batch, time.perf_counter() - start)
+
+
+def _training_rate(trainer: LTRTrainer, loader: Any, batches: int, warmup: int, batch: int) -> tuple[float, float]:
+    """Samples per second of steps fed by ``loader``, and the share of that time spent waiting for batches."""
+    loader.set_epoch(2)
+    waited, begun, ready = 0.0, 0.0, time.perf_counter()
+    for i, data in enumerate(loader):
+        arrived = time.perf_counter()
+        if i == warmup:
+            begun = arrived
+        if i > warmup:
+            waited += arrived - ready
+        if i == warmup + batches:
+            break
+        trainer.step(data, True, i + 1)
+        ready = time.perf_counter()
+    together = time.perf_counter() - begun
+    return _rate(batches * batch, together), waited / together
+
+
 def loader(args: argparse.Namespace) -> None:
     if args.workers < 0 or args.batches < 1 or args.warmup < 0:
         raise ConfigError("--workers must be >= 0, --batches >= 1, --warmup >= 0")
@@ -119,43 +158,16 @@ def loader(args: argparse.Namespace) -> None:
                              TrainSettings(script=args.script, config_name=args.config, save_dir=Path(scratch),
                                            checkpoint_prefix=spec.checkpoint_prefix, seed=0), cfg)
         trainer.actor.train(True)
-
-        train_loader.set_epoch(1)
-        stamps = []
-        for _ in train_loader:
-            stamps.append(time.perf_counter())
-            if len(stamps) == args.warmup + args.batches + 1:
-                break
-        loader_rate = _rate(args.batches * batch, stamps[-1] - stamps[args.warmup])
-
-        held = next(iter(train_loader))
-        for i in range(args.warmup):
-            trainer.step(held, True, i + 1)
-        start = time.perf_counter()
-        for i in range(args.batches):
-            trainer.step(held, True, i + 1)
-        step_rate = _rate(args.batches * batch, time.perf_counter() - start)
-
-        train_loader.set_epoch(2)
-        waited, begun, ready = 0.0, None, time.perf_counter()
-        for i, data in enumerate(train_loader):
-            arrived = time.perf_counter()
-            if i == args.warmup:
-                begun = arrived
-            if i > args.warmup:
-                waited += arrived - ready
-            if i == args.warmup + args.batches:
-                break
-            trainer.step(data, True, i + 1)
-            ready = time.perf_counter()
-        together = time.perf_counter() - begun
+        loader_rate = _loader_rate(train_loader, args.batches, args.warmup, batch)
+        step_rate = _step_rate(trainer, next(iter(train_loader)), args.batches, args.warmup, batch)
+        together, waiting = _training_rate(trainer, train_loader, args.batches, args.warmup, batch)
     print(f"{args.script} {args.config}, batch {batch}, {args.workers} loader workers, "
           f"{torch.get_num_threads()} torch threads in the training process, {args.batches} batches each\n")
     print("| measurement | samples/s |\n|---|---:|")
     print(f"| loader alone | {loader_rate:.1f} |")
     print(f"| training step alone (batch in memory) | {step_rate:.1f} |")
-    print(f"| training with the loader | {_rate(args.batches * batch, together):.1f} |")
-    print(f"\nloader / step: {loader_rate / step_rate:.2f}; the step waited for data {100 * waited / together:.1f} % "
+    print(f"| training with the loader | {together:.1f} |")
+    print(f"\nloader / step: {loader_rate / step_rate:.2f}; the step waited for data {100 * waiting:.1f} % "
           "of the time when training with the loader")
 
 
