@@ -19,6 +19,14 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 
+TINY_MODEL_OPTIONS = [
+    "MODEL.BACKBONE.EMBED_DIM=32", "MODEL.BACKBONE.DEPTH=1", "MODEL.BACKBONE.NUM_HEADS=2", "MODEL.HEAD.NUM_CHANNELS=16",
+    "DATA.SEARCH.SIZE=64", "DATA.TEMPLATE.SIZE=32", "TEST.SEARCH_SIZE=64", "TEST.TEMPLATE_SIZE=32",
+    "DATA.TRAIN.DATASETS_NAME=[ANTIUAV410_train]", "DATA.VAL.DATASETS_NAME=[ANTIUAV410_val]",
+    "DATA.VAL.SAMPLE_PER_EPOCH=4", "TRAIN.BATCH_SIZE=4", "TRAIN.NUM_WORKER=0", "TRAIN.PRINT_INTERVAL=2"]
+"""``--cfg-options`` that shrink ``vit_tiny_synth`` to a one-block model training on ``write_tiny_dataset`` data."""
+
+
 def write_tiny_sequence(seq_dir: Path, num_frames: int, size: tuple[int, int] = (160, 128), seed: int = 0,
                         absent: tuple[int, ...] = ()) -> dict:
     """Write one sequence; returns its label dict. ``size`` is (width, height)."""

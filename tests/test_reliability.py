@@ -21,7 +21,7 @@ from typing import Callable
 import pytest
 import torch
 
-from conftest import ROOT, write_tiny_dataset, write_tiny_sequence
+from conftest import ROOT, TINY_MODEL_OPTIONS, write_tiny_dataset, write_tiny_sequence
 from lib.registry import get_script
 from lib.test.analysis.results_io import read_result_file
 from lib.train.trainers.base_trainer import read_loss_log
@@ -29,12 +29,7 @@ from lib.utils.checkpoint import safe_load
 from lib.utils.io import atomic_torch_save
 
 CONFIG = "vit_tiny_synth"
-TINY_TRAIN = ["MODEL.BACKBONE.EMBED_DIM=32", "MODEL.BACKBONE.DEPTH=1", "MODEL.BACKBONE.NUM_HEADS=2",
-              "MODEL.HEAD.NUM_CHANNELS=16", "DATA.SEARCH.SIZE=64", "DATA.TEMPLATE.SIZE=32", "TEST.SEARCH_SIZE=64",
-              "TEST.TEMPLATE_SIZE=32", "DATA.TRAIN.DATASETS_NAME=[ANTIUAV410_train]",
-              "DATA.VAL.DATASETS_NAME=[ANTIUAV410_val]", "DATA.TRAIN.SAMPLE_PER_EPOCH=16",
-              "DATA.VAL.SAMPLE_PER_EPOCH=4", "TRAIN.BATCH_SIZE=4", "TRAIN.NUM_WORKER=0", "TRAIN.PRINT_INTERVAL=2",
-              "TRAIN.DROP_PATH_RATE=0.1"]
+TINY_TRAIN = [*TINY_MODEL_OPTIONS, "DATA.TRAIN.SAMPLE_PER_EPOCH=16", "TRAIN.DROP_PATH_RATE=0.1"]
 
 
 def command(script: str, *args: str) -> list[str]:

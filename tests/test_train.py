@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from conftest import ROOT, write_tiny_dataset
+from conftest import ROOT, TINY_MODEL_OPTIONS, write_tiny_dataset
 from lib.config.core import ConfigNode
 from lib.registry import get_script
 from lib.train.admin.environment import make_settings
@@ -25,11 +25,7 @@ from lib.utils.errors import CheckpointError, ConfigError
 from lib.utils.focal_loss import focal_loss
 from lib.utils.heatmap import gaussian_radius, generate_heatmap
 
-TINY = ["MODEL.BACKBONE.EMBED_DIM=32", "MODEL.BACKBONE.DEPTH=1", "MODEL.BACKBONE.NUM_HEADS=2",
-        "MODEL.HEAD.NUM_CHANNELS=16", "DATA.SEARCH.SIZE=64", "DATA.TEMPLATE.SIZE=32", "TEST.SEARCH_SIZE=64",
-        "TEST.TEMPLATE_SIZE=32", "DATA.TRAIN.DATASETS_NAME=[ANTIUAV410_train]",
-        "DATA.VAL.DATASETS_NAME=[ANTIUAV410_val]", "DATA.TRAIN.SAMPLE_PER_EPOCH=12", "DATA.VAL.SAMPLE_PER_EPOCH=4",
-        "TRAIN.BATCH_SIZE=4", "TRAIN.NUM_WORKER=0", "TRAIN.EPOCH=2", "TRAIN.PRINT_INTERVAL=2"]
+TINY = [*TINY_MODEL_OPTIONS, "DATA.TRAIN.SAMPLE_PER_EPOCH=12", "TRAIN.EPOCH=2"]
 
 
 def tiny_cfg(*extra: str) -> ConfigNode:
