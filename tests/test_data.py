@@ -117,9 +117,28 @@ def test_sequence_without_labels(own_copy: Path) -> None:
 
 
 def test_label_length_differs_from_frames(own_copy: Path) -> None:
-    (own_copy / "train" / "seq_000" / "000012.jpg").unlink()
+    seq = own_copy / "train" / "seq_000"
+    shutil.copy(seq / "000012.jpg", seq / "000013.jpg")
+    with pytest.raises(DataError, match="seq_000.*12 frames but the sequence has 13"):
+        AntiUAV410(own_copy, "train", "ANTIUAV410_train")
+    for name in ("000013.jpg", "000012.jpg"):
+        (seq / name).unlink()
+    (seq / "000011.jpg").rename(seq / "last.jpg")
     with pytest.raises(DataError, match="seq_000.*12 frames but the sequence has 11"):
         AntiUAV410(own_copy, "train", "ANTIUAV410_train")
+
+
+def test_missing_frame_files_keep_their_place(own_copy: Path, caplog: pytest.LogCaptureFixture) -> None:
+    seq = own_copy / "train" / "seq_000"
+    (seq / "000004.jpg").unlink()
+    (seq / "000012.jpg").unlink()
+    with caplog.at_level(logging.WARNING, logger="lib.train.dataset.antiuav410"):
+        dataset = AntiUAV410(own_copy, "train", "ANTIUAV410_train")
+    assert "2 of 12 frame files missing (first: 000004.jpg)" in caplog.text
+    assert [dataset.frame_path(0, i).name for i in (2, 3, 4, 11)] == ["000003.jpg", "000004.jpg", "000005.jpg",
+                                                                      "000012.jpg"]
+    with pytest.raises(DataError, match="000004.jpg: cannot read image"):
+        dataset.get_frames(0, [3])
 
 
 def test_unreadable_frames_are_skipped_and_counted(own_copy: Path, caplog: pytest.LogCaptureFixture) -> None:
@@ -127,6 +146,7 @@ def test_unreadable_frames_are_skipped_and_counted(own_copy: Path, caplog: pytes
     (seq / "000003.jpg").write_bytes(b"not a jpeg at all")
     data = (seq / "000008.jpg").read_bytes()
     (seq / "000008.jpg").write_bytes(data[: len(data) // 2])  # truncated: OpenCV alone would decode it
+    (seq / "000010.jpg").unlink()
     cfg = make_cfg(**{"DATA.TRAIN.DATASETS_NAME": ["ANTIUAV410_train"]})
     sampler = build_sampler(cfg, "TRAIN", seed=0, settings=settings_for(own_copy))
     with caplog.at_level(logging.WARNING, logger="lib.train.data.sampler"):
@@ -134,6 +154,7 @@ def test_unreadable_frames_are_skipped_and_counted(own_copy: Path, caplog: pytes
     skipped = sum(int(s["skipped"]) for s in samples)
     assert skipped > 0 and skipped == len([r for r in caplog.records if "skipping" in r.getMessage()])
     assert "000003.jpg" in caplog.text and "000008.jpg" in caplog.text and "truncated" in caplog.text
+    assert "000010.jpg: cannot read image" in caplog.text
     assert all(torch.isfinite(s["search_images"]).all() for s in samples)
 
 

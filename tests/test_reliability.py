@@ -237,13 +237,19 @@ def test_matrix_is_documented() -> None:
 # ---------------------------------------------------------------- a broken frame while tracking
 
 
-def test_truncated_frame_fails_its_sequence_and_the_others_complete(world: dict[str, Path], tmp_path: Path) -> None:
+@pytest.mark.parametrize("damage", ["truncated", "missing"])
+def test_broken_frame_fails_its_sequence_and_the_others_complete(world: dict[str, Path], tmp_path: Path,
+                                                                 damage: str) -> None:
     root = write_tiny_dataset(tmp_path / "data", {"test": 3}, num_frames=8)
     frame = root / "test" / "seq_001" / "000005.jpg"
-    frame.write_bytes(frame.read_bytes()[: frame.stat().st_size // 2])
+    if damage == "truncated":
+        frame.write_bytes(frame.read_bytes()[: frame.stat().st_size // 2])
+    else:
+        frame.unlink()
     result = run(_test_py(tmp_path, world, data=root))
     assert result.returncode == 1
     assert "seq_001" in result.stderr and "000005.jpg" in result.stderr
+    assert ("truncated JPEG" if damage == "truncated" else "cannot read image") in result.stderr
     folder = tmp_path / "out" / "test" / "tracking_results" / "ostrack" / CONFIG / "antiuav410_test"
     assert sorted(p.name for p in folder.glob("*.txt")) == [
         "seq_000.txt", "seq_000_time.txt", "seq_002.txt", "seq_002_time.txt"]

@@ -129,6 +129,36 @@ def frame_files(seq_dir: str | Path) -> list[Path]:
     return sorted(p for p in seq_dir.iterdir() if p.suffix.lower() in FRAME_SUFFIXES and p.is_file())
 
 
+def expected_frame_files(seq_dir: str | Path, num_frames: int) -> list[Path]:
+    """The ``num_frames`` frame paths of a sequence whose labels cover ``num_frames`` frames.
+
+    When the folder holds exactly that many images they are returned. When it holds fewer and the names are
+    zero-padded numbers (``000001.jpg`` ...), the full numbered list is returned, missing files included, so that a
+    lost frame is met (and skipped or reported) where it is read rather than shifting every later frame.
+
+    Raises:
+        DataError: no frames, more frames than labels, or fewer frames with names that are not a numbered series.
+    """
+    seq_dir = Path(seq_dir)
+    found = frame_files(seq_dir)
+    if not found:
+        raise DataError(f"{seq_dir}: sequence holds no frames")
+    if len(found) == num_frames:
+        return found
+    mismatch = DataError(f"{seq_dir / LABEL_FILE}: labels cover {num_frames} frames but the sequence has {len(found)}")
+    stems = [p.stem for p in found]
+    suffixes = {p.suffix for p in found}
+    widths = {len(stem) for stem in stems}
+    if len(found) > num_frames or not all(stem.isdigit() for stem in stems) or len(suffixes) > 1 or len(widths) > 1:
+        raise mismatch
+    first = min(1, min(int(stem) for stem in stems))
+    width, suffix = widths.pop(), suffixes.pop()
+    expected = [seq_dir / f"{first + i:0{width}d}{suffix}" for i in range(num_frames)]
+    if not set(found) <= set(expected):
+        raise mismatch
+    return expected
+
+
 def list_sequences(split_dir: str | Path) -> list[str]:
     """Sorted names of the sequence folders in ``split_dir`` (``att/`` and hidden folders excluded)."""
     split_dir = Path(split_dir)
@@ -141,14 +171,15 @@ def list_sequences(split_dir: str | Path) -> list[str]:
 
 
 def load_sequence(seq_dir: str | Path) -> tuple[list[Path], SequenceLabels]:
-    """Frames and validated labels of one sequence folder; missing labels or a length mismatch raise DataError."""
+    """Frame paths and validated labels of one sequence folder (see :func:`expected_frame_files`).
+
+    Raises:
+        DataError: missing or invalid labels, or frames that do not match them.
+    """
     seq_dir = Path(seq_dir)
     check_sequence_name(seq_dir.name, str(seq_dir))
-    frames = frame_files(seq_dir)
-    if not frames:
-        raise DataError(f"{seq_dir}: sequence holds no frames")
-    labels = read_label_file(seq_dir / LABEL_FILE, num_frames=len(frames))
-    return frames, labels
+    labels = read_label_file(seq_dir / LABEL_FILE)
+    return expected_frame_files(seq_dir, len(labels)), labels
 
 
 def format_attributes(flags: Sequence[int]) -> str:

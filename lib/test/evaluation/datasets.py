@@ -18,8 +18,8 @@ import cv2
 import numpy as np
 
 from lib.train.admin.environment import env_settings
-from lib.utils.antiuav_io import (LABEL_FILE, SequenceLabels, check_sequence_name, frame_files, list_sequences,
-                                  read_attributes, read_label_file)
+from lib.utils.antiuav_io import (SequenceLabels, check_sequence_name, list_sequences, load_sequence, read_attributes,
+                                  read_label_file)
 from lib.utils.errors import DataError
 
 VIDEO_FILE = "infrared.mp4"
@@ -141,10 +141,7 @@ def _load_one(split_dir: Path, dataset: str, seq: str) -> Sequence:
     if (seq_dir / VIDEO_FILE).is_file():
         labels = read_label_file(seq_dir / VIDEO_LABEL_FILE)
         return Sequence(seq, dataset, labels, video=seq_dir / VIDEO_FILE, attributes=attributes)
-    frames = frame_files(seq_dir)
-    if not frames:
-        raise DataError(f"{seq_dir}: sequence holds no frames")
-    labels = read_label_file(seq_dir / LABEL_FILE, num_frames=len(frames))
+    frames, labels = load_sequence(seq_dir)
     return Sequence(seq, dataset, labels, frames=frames, attributes=attributes)
 
 
