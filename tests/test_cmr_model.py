@@ -33,9 +33,17 @@ def test_difference_map_is_channel_mean_of_pixel_difference() -> None:
     pixels_t = torch.rand(1, 3, 8, 8)
     pixels_h = torch.rand(1, 3, 8, 8)
     mean, std = torch.tensor(MEAN).view(1, 3, 1, 1), torch.tensor(STD).view(1, 3, 1, 1)
-    diff = DifferenceMap(STD)((pixels_t - mean) / std, (pixels_h - mean) / std)
+    current, history = (pixels_t - mean) / std, (pixels_h - mean) / std
+    expected = (pixels_t - pixels_h).abs().mean(dim=1, keepdim=True)
+    difference = DifferenceMap(STD)
+    diff = difference(current, history)
     assert diff.shape == (1, 1, 8, 8)
-    torch.testing.assert_close(diff, (pixels_t - pixels_h).abs().mean(dim=1, keepdim=True))
+    torch.testing.assert_close(diff, expected)
+    difference.eval()
+    for layout in (torch.contiguous_format, torch.channels_last):
+        eval_diff = difference(current.contiguous(memory_format=layout), history.contiguous(memory_format=layout))
+        assert eval_diff.shape == (1, 1, 8, 8)
+        torch.testing.assert_close(eval_diff, expected)
 
 
 def test_motion_encoder_shape_and_range() -> None:
@@ -55,10 +63,11 @@ def test_motion_encoder_eval_path_equals_the_modules() -> None:
     for _ in range(3):
         phi(torch.rand(4, 1, 64, 64), (8, 8))  # moves the BatchNorm running statistics away from 0 / 1
     phi.eval()
-    diff = torch.rand(2, 1, 64, 64)
-    with torch.no_grad():
-        reference = torch.sigmoid(phi.predict(phi.block2(phi.block1(diff))))
-        torch.testing.assert_close(phi(diff, (64, 64)), reference, atol=1e-5, rtol=1e-5)
+    for shape in ((2, 1, 64, 64), (3, 1, 40, 56)):
+        diff = torch.rand(shape)
+        with torch.no_grad():
+            reference = torch.sigmoid(phi.predict(phi.block2(phi.block1(diff))))
+            torch.testing.assert_close(phi(diff, shape[-2:]), reference, atol=1e-5, rtol=1e-5)
 
 
 def test_raw_difference_motion_peaks_at_one() -> None:

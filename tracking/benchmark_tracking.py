@@ -3,8 +3,8 @@
     python tracking/benchmark_tracking.py --config vitb_256 --precision fp32 bf16 [--frames 40] [--rounds 3]
 
 Both trackers get the same backbone and head weights (random: speed does not depend on them) and track the same
-in-memory synthetic sequence side by side: frame by frame, ostrack's ``track()`` then cmrtrack's, so a change of
-machine load hits both alike. Each round restarts both trackers on the sequence. Prints the median ``track()``
+in-memory synthetic sequence side by side: frame by frame, ostrack's ``track()`` and cmrtrack's, in alternating
+order, so a change of machine load hits both alike. Each round restarts both trackers on the sequence. Prints the median ``track()``
 time per frame after ``--warmup`` frames of each round and the ratio cmrtrack / ostrack as a markdown table.
 """
 from __future__ import annotations
@@ -51,12 +51,15 @@ def make_trackers(config: str, precision: str) -> dict:
 
 
 def time_round(trackers: dict, frames: list[np.ndarray], init_box: list[float], warmup: int) -> dict[str, list]:
-    """Seconds per ``track()`` of each tracker, the trackers taking turns on every frame."""
+    """Seconds per ``track()`` of each tracker, the trackers taking turns on every frame (who goes first
+    alternates from frame to frame, so that neither always runs on a cache the other has just filled)."""
     for tracker in trackers.values():
         tracker.initialize(frames[0], {"init_bbox": init_box})
     times = {name: [] for name in trackers}
+    names = list(trackers)
     for index, image in enumerate(frames[1:]):
-        for name, tracker in trackers.items():
+        for name in names if index % 2 == 0 else names[::-1]:
+            tracker = trackers[name]
             start = time.perf_counter()
             tracker.track(image)
             if index >= warmup:

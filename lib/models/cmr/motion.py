@@ -25,8 +25,15 @@ class DifferenceMap(nn.Module):
         self.register_buffer("std", torch.tensor(list(std), dtype=torch.float32).view(1, -1, 1, 1), persistent=False)
 
     def forward(self, current: torch.Tensor, history: torch.Tensor) -> torch.Tensor:
-        """(B, C, H, W) normalised crops -> (B, 1, H, W) in [0, 1]."""
-        return ((current - history) * self.std.to(current.dtype)).abs().mean(dim=1, keepdim=True)
+        """(B, C, H, W) normalised crops -> (B, 1, H, W) in [0, 1].
+
+        In eval mode the channel mean is one weighted sum (``einsum``), which is about twice as fast for the
+        channels-last crops the test tracker makes; equal up to rounding.
+        """
+        if self.training:
+            return ((current - history) * self.std.to(current.dtype)).abs().mean(dim=1, keepdim=True)
+        weights = (self.std.flatten() / self.std.numel()).to(current.dtype)
+        return torch.einsum("bchw,c->bhw", (current - history).abs_(), weights).unsqueeze(1)
 
 
 def resize_to_grid(maps: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
@@ -71,12 +78,17 @@ class MotionEvidenceEncoder(nn.Module):
         return resize_to_grid(torch.sigmoid(self._inference_features(diff)), grid)
 
     def _inference_features(self, diff: torch.Tensor) -> torch.Tensor:
-        """The same function in eval mode, faster: BatchNorm folded into the convolutions, channels-last layout
-        (about 3x less time at 256 x 256 on a CPU in bf16)."""
-        x = diff.contiguous(memory_format=torch.channels_last)
-        for block in (self.block1, self.block2):
-            weight, bias = _fold_batch_norm(block[0], block[1])
-            x = F.relu(F.conv2d(x, weight.contiguous(memory_format=torch.channels_last), bias, padding=1))
+        """The same function in eval mode, faster on a CPU: BatchNorm folded into the convolutions, the
+        one-channel first convolution as a matrix product over 3 x 3 patches (oneDNN is slow for a single input
+        channel), channels-last layout after it. Equal to the training path up to rounding."""
+        batch, _, height, width = diff.shape
+        weight, bias = _fold_batch_norm(self.block1[0], self.block1[1])
+        padded = F.pad(diff[:, 0], (1, 1, 1, 1))
+        patches = torch.stack([padded[:, i:i + height, j:j + width] for i in range(3) for j in range(3)], dim=-1)
+        x = torch.addmm(bias, patches.view(-1, 9), weight.view(weight.shape[0], 9).t()).relu_()
+        x = x.view(batch, height, width, -1).permute(0, 3, 1, 2)
+        weight, bias = _fold_batch_norm(self.block2[0], self.block2[1])
+        x = F.conv2d(x, weight.contiguous(memory_format=torch.channels_last), bias, padding=1).relu_()
         return F.conv2d(x, self.predict.weight.contiguous(memory_format=torch.channels_last), self.predict.bias)
 
 
