@@ -132,7 +132,7 @@ def test_missing_frame_files_keep_their_place(own_copy: Path, caplog: pytest.Log
     seq = own_copy / "train" / "seq_000"
     (seq / "000004.jpg").unlink()
     (seq / "000012.jpg").unlink()
-    with caplog.at_level(logging.WARNING, logger="lib.train.dataset.antiuav410"):
+    with caplog.at_level(logging.WARNING, logger="lib.utils.antiuav_io"):
         dataset = AntiUAV410(own_copy, "train", "ANTIUAV410_train")
     assert "2 of 12 frame files missing (first: 000004.jpg)" in caplog.text
     assert [dataset.frame_path(0, i).name for i in (2, 3, 4, 11)] == ["000003.jpg", "000004.jpg", "000005.jpg",

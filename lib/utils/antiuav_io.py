@@ -14,6 +14,7 @@ a negative or zero width/height (other than all zeros), where the target is said
 from __future__ import annotations
 
 import json
+import logging
 import math
 import re
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ import numpy as np
 
 from lib.utils.errors import DataError
 
+LOGGER = logging.getLogger(__name__)
 LABEL_FILE = "IR_label.json"
 ATTRIBUTES = ("TC", "OV", "SV", "FM", "OC", "DBC", "TS", "SS", "MS", "NS")
 FRAME_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
@@ -154,8 +156,11 @@ def expected_frame_files(seq_dir: str | Path, num_frames: int) -> list[Path]:
     first = min(1, min(int(stem) for stem in stems))
     width, suffix = widths.pop(), suffixes.pop()
     expected = [seq_dir / f"{first + i:0{width}d}{suffix}" for i in range(num_frames)]
-    if not set(found) <= set(expected):
+    missing = sorted(set(expected) - set(found))
+    if len(missing) != num_frames - len(found):
         raise mismatch
+    LOGGER.warning("%s: %d of %d frame files missing (first: %s); training skips them, tracking stops at the first",
+                   seq_dir, len(missing), num_frames, missing[0].name)
     return expected
 
 

@@ -6,7 +6,6 @@ the built object); frames are read lazily by :meth:`AntiUAV410.get_frames`.
 """
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 
 import cv2
@@ -17,7 +16,6 @@ from lib.test.evaluation.datasets import read_frame
 from lib.train.dataset.base_video_dataset import BaseVideoDataset
 from lib.utils.antiuav_io import list_sequences, load_sequence
 
-LOGGER = logging.getLogger(__name__)
 
 def read_rgb_frame(path: Path) -> np.ndarray:
     """Read a frame as (H, W, 3) uint8 RGB; grey, 16-bit and 4-channel images are converted.
@@ -39,7 +37,8 @@ class AntiUAV410(BaseVideoDataset):
     Raises:
         DataError: the split folder is missing or empty, a sequence has no ``IR_label.json``, labels of a length
             other than the frame count, or invalid boxes. Numbered frame files that are missing (fewer files than
-            labels) are logged here and skipped by the sampler when drawn, like unreadable ones.
+            labels) are logged when the sequence is read and skipped by the sampler when drawn, like unreadable
+            ones.
     """
 
     def __init__(self, root: Path, split: str, name: str) -> None:
@@ -50,10 +49,6 @@ class AntiUAV410(BaseVideoDataset):
         self._info: list[dict[str, torch.Tensor]] = []
         for seq in self._names:
             frames, labels = load_sequence(self.split_dir / seq)
-            missing = [p.name for p in frames if not p.is_file()]
-            if missing:
-                LOGGER.warning("%s: %d of %d frame files missing (first: %s); samples that draw them are replaced",
-                               self.split_dir / seq, len(missing), len(frames), missing[0])
             self._frames.append(frames)
             self._info.append({
                 "bbox": torch.from_numpy(labels.boxes.astype(np.float32)),
