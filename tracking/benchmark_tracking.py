@@ -4,8 +4,9 @@
 
 Both trackers get the same backbone and head weights (random: speed does not depend on them) and track the same
 in-memory synthetic sequence side by side: frame by frame, ostrack's ``track()`` and cmrtrack's, in alternating
-order, so a change of machine load hits both alike. Each round restarts both trackers on the sequence. Prints the median ``track()``
-time per frame after ``--warmup`` frames of each round and the ratio cmrtrack / ostrack as a markdown table.
+order, so a change of machine load hits both alike. Each round restarts both trackers on the sequence. Prints the
+median ``track()`` time per frame after ``--warmup`` frames of each round and the ratio cmrtrack / ostrack as a
+markdown table.
 """
 from __future__ import annotations
 
