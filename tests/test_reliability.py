@@ -26,7 +26,7 @@ from lib.registry import get_script
 from lib.test.analysis.results_io import read_result_file
 from lib.train.trainers.base_trainer import read_loss_log
 from lib.utils.checkpoint import safe_load
-from lib.utils.io import atomic_torch_save
+from lib.utils.io import atomic_torch_save, atomic_write, atomic_write_text
 
 CONFIG = "vit_tiny_synth"
 TINY_TRAIN = [*TINY_MODEL_OPTIONS, "DATA.TRAIN.SAMPLE_PER_EPOCH=16", "TRAIN.DROP_PATH_RATE=0.1"]
@@ -287,13 +287,34 @@ def test_sigkilled_training_resumes_with_identical_losses(tmp_path: Path) -> Non
     wait_for(lambda: log.is_file() and log.read_text().count("\n") >= kill_after, process)
     process.send_signal(signal.SIGKILL)
     process.wait(timeout=30)
-    for checkpoint in (killed / "checkpoints" / "train" / "ostrack" / CONFIG).glob("*"):
-        assert checkpoint.name.endswith(".pth.tar"), f"temporary file left: {checkpoint.name}"
+    checkpoints = killed / "checkpoints" / "train" / "ostrack" / CONFIG
+    for checkpoint in checkpoints.glob("*.pth.tar"):  # a kill mid-save leaves a hidden .tmp, never a partial file
         safe_load(checkpoint)
     resumed = run(_train_py(tmp_path, *options, save_dir=killed), data_dir=data)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert "resumed from" in resumed.stderr
     assert losses(killed) == expected
+    assert not list(checkpoints.glob(".*")), "the resumed run leaves no temporary files"
+
+
+def test_atomic_write_leaves_no_partial_file_and_clears_leftovers(tmp_path: Path) -> None:
+    target = tmp_path / "seq_a.txt"
+    atomic_write_text(target, "old")
+
+    def fail(handle) -> None:
+        handle.write(b"half")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError):
+        atomic_write(target, fail)
+    assert target.read_text() == "old" and sorted(p.name for p in tmp_path.iterdir()) == ["seq_a.txt"]
+    killed_writer = tmp_path / ".seq_a.txt.k1ll3d.tmp"  # what a SIGKILL mid-write leaves
+    other = tmp_path / ".seq_ab.txt.k1ll3d.tmp"  # a different target's leftover is not touched
+    killed_writer.write_text("half")
+    other.write_text("half")
+    atomic_write_text(target, "new")
+    assert target.read_text() == "new"
+    assert not killed_writer.exists() and other.exists()
 
 
 def test_killed_tracking_run_restarts_and_completes(world: dict[str, Path], tmp_path: Path) -> None:
@@ -303,11 +324,10 @@ def test_killed_tracking_run_restarts_and_completes(world: dict[str, Path], tmp_
     folder = tmp_path / "out" / "test" / "tracking_results" / "ostrack" / CONFIG / "antiuav410_test"
     process = subprocess.Popen(_test_py(tmp_path, world, data=root), cwd=ROOT, env=environment(),
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    wait_for(lambda: (folder / "seq_0_time.txt").is_file(), process)
+    wait_for(lambda: (folder / "seq_0.txt").is_file(), process)  # the box file is written last: seq_0 is done
     process.send_signal(signal.SIGKILL)
     process.wait(timeout=30)
-    for result_file in folder.iterdir():  # whatever was written at the kill is complete
-        assert not result_file.name.startswith("."), f"temporary file left: {result_file.name}"
+    for result_file in folder.glob("seq_*.txt"):  # a kill mid-write leaves a hidden .tmp, never a partial file
         if not result_file.name.endswith("_time.txt"):
             assert len(read_result_file(result_file, num_frames=40).boxes) == 40
     restarted = run(_test_py(tmp_path, world, data=root))
@@ -315,6 +335,7 @@ def test_killed_tracking_run_restarts_and_completes(world: dict[str, Path], tmp_
     assert "seq_0: complete results found, skipped" in restarted.stderr
     for k in range(3):
         assert len(read_result_file(folder / f"seq_{k}.txt", num_frames=40).boxes) == 40
+    assert not list(folder.glob(".*")), "the restarted run leaves no temporary files"
 
 
 def _rank_pid(rank: int) -> int | None:

@@ -1,6 +1,7 @@
 """Atomic file writing: a file is either absent or complete, never half-written."""
 from __future__ import annotations
 
+import glob
 import json
 import os
 import tempfile
@@ -15,10 +16,13 @@ FILE_MODE = 0o644  # mkstemp creates 0600 files; written results and checkpoints
 def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> None:
     """Write ``path`` by calling ``write(fileobj)`` on a temporary file in the same folder, then renaming it.
 
-    The temporary file is fsync'ed before the rename, and removed if ``write`` raises.
+    The temporary file is fsync'ed before the rename, and removed if ``write`` raises. A process killed mid-write
+    (SIGKILL, power loss) leaves its hidden ``.<name>.*.tmp`` behind, never a partial ``path``; such leftovers of
+    the same target are removed by the next write of it. One writer per target at a time is assumed.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_leftover_temporaries(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as handle:
@@ -31,6 +35,12 @@ def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) ->
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def remove_leftover_temporaries(path: Path) -> None:
+    """Delete the hidden temporary files that killed :func:`atomic_write` calls for ``path`` left behind."""
+    for leftover in path.parent.glob(f".{glob.escape(path.name)}.*.tmp"):
+        leftover.unlink(missing_ok=True)
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
