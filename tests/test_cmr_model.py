@@ -5,6 +5,7 @@ import math
 
 import pytest
 import torch
+import torch.nn.functional as F
 
 from lib.config.core import ConfigNode
 from lib.models.cmr.counterfactual import ERASE_MODES, TargetEraser, box_mask
@@ -39,11 +40,6 @@ def test_difference_map_is_channel_mean_of_pixel_difference() -> None:
     diff = difference(current, history)
     assert diff.shape == (1, 1, 8, 8)
     torch.testing.assert_close(diff, expected)
-    difference.eval()
-    for layout in (torch.contiguous_format, torch.channels_last):
-        eval_diff = difference(current.contiguous(memory_format=layout), history.contiguous(memory_format=layout))
-        assert eval_diff.shape == (1, 1, 8, 8)
-        torch.testing.assert_close(eval_diff, expected)
 
 
 def test_motion_encoder_shape_and_range() -> None:
@@ -70,6 +66,30 @@ def test_motion_encoder_eval_path_equals_the_modules() -> None:
             torch.testing.assert_close(phi(diff, shape[-2:]), reference, atol=1e-5, rtol=1e-5)
 
 
+def test_motion_encoder_eval_weights_follow_parameter_changes() -> None:
+    torch.manual_seed(0)
+    phi, other = MotionEvidenceEncoder(hidden=8).eval(), MotionEvidenceEncoder(hidden=8)
+    with torch.no_grad():  # non-trivial running statistics in ``other``
+        other(torch.rand(4, 1, 32, 32), (8, 8))
+    other.eval()
+    diff = torch.rand(1, 1, 32, 32)
+
+    def reference(module: MotionEvidenceEncoder) -> torch.Tensor:
+        return F.interpolate(torch.sigmoid(module.predict(module.block2(module.block1(diff)))), (8, 8), mode="area")
+
+    with torch.no_grad():
+        torch.testing.assert_close(phi(diff, (8, 8)), reference(phi), atol=1e-5, rtol=1e-5)
+        phi.load_state_dict(other.state_dict())  # in-place copies: the folded weights must be recomputed
+        torch.testing.assert_close(phi(diff, (8, 8)), reference(other), atol=1e-5, rtol=1e-5)
+        phi.double()
+        assert phi(diff.double(), (8, 8)).dtype == torch.float64
+    with torch.inference_mode():
+        assert phi(diff.double(), (8, 8)).dtype == torch.float64
+    phi.float()
+    phi(diff, (8, 8)).sum().backward()  # eval mode with gradients: they reach the parameters
+    assert phi.block1[0].weight.grad is not None and float(phi.block1[0].weight.grad.abs().sum()) > 0
+
+
 def test_raw_difference_motion_peaks_at_one() -> None:
     diff = torch.zeros(1, 1, 32, 32)
     diff[..., 8:12, 8:12] = 0.3
@@ -82,8 +102,10 @@ def test_raw_difference_motion_peaks_at_one() -> None:
 def test_soft_argmax_finds_a_sharp_peak() -> None:
     maps = torch.full((1, 1, 10, 10), 1e-4)
     maps[0, 0, 7, 2] = 1 - 1e-4
-    centre = soft_argmax(maps)
-    torch.testing.assert_close(centre, torch.tensor([[0.25, 0.75]]), atol=1e-3, rtol=0)
+    centre = soft_argmax(logit(maps))
+    torch.testing.assert_close(centre, torch.tensor([[[0.25, 0.75]]]), atol=1e-3, rtol=0)
+    pair = soft_argmax(logit(torch.cat([maps, maps.flip(-1)], dim=1)))  # one centre per map
+    torch.testing.assert_close(pair, torch.tensor([[[0.25, 0.75], [0.75, 0.75]]]), atol=1e-3, rtol=0)
 
 
 def test_reliability_features_by_hand() -> None:
@@ -91,7 +113,8 @@ def test_reliability_features_by_hand() -> None:
     motion = torch.full((1, 1, 4, 4), 1e-4)
     score[0, 0, 0, 0] = 0.9
     motion[0, 0, 3, 3] = 0.8
-    feats = reliability_features(score, motion, temperature=0.05)
+    maps = torch.cat([score, motion], dim=1)
+    feats = reliability_features(maps, logit(maps), temperature=0.05)
     assert feats[0, 0] == pytest.approx(0.9) and feats[0, 1] == pytest.approx(0.8)
     # the centres are at cells (0, 0) and (3, 3): 0.125 and 0.875 in each coordinate
     assert feats[0, 2] == pytest.approx(math.hypot(0.75, 0.75) / math.sqrt(2), abs=1e-3)

@@ -15,9 +15,10 @@ from lib.utils.errors import ConfigError
 CMR = get_script("cmrtrack")
 
 
-def make_tracker(*options: str):
+def make_tracker(*options: str, precision: str = "fp32"):
     torch.manual_seed(0)
-    params = CMR.parameters_fn()("vit_tiny_synth", list(options), checkpoint="unused.pth.tar", device="cpu")
+    params = CMR.parameters_fn()("vit_tiny_synth", list(options), checkpoint="unused.pth.tar", device="cpu",
+                                 precision=precision)
     network = CMR.build_model(params.cfg, training=False)
     calls: list[dict] = []
     network.register_forward_pre_hook(
@@ -82,6 +83,24 @@ def test_one_forward_per_frame_and_no_counterfactual(tiny_antiuav: Path) -> None
         x, y, w, h = result["target_bbox"]
         assert w > 0 and h > 0 and np.isfinite([x, y, w, h]).all()
         assert 0.0 <= result["best_score"] <= 1.0
+
+
+def test_bf16_tracking_keeps_the_score_fusion_in_float32(tiny_antiuav: Path) -> None:
+    tracker, _, outputs = make_tracker(precision="bf16")
+    network = tracker.network
+    assert network.backbone.patch_embed.proj.weight.dtype == torch.bfloat16
+    assert network.motion_encoder.predict.weight.dtype == torch.bfloat16
+    assert all(p.dtype == torch.float32 for p in network.score_fusion.parameters())
+    frames, box = frames_and_box(tiny_antiuav)
+    tracker.initialize(frames[0], {"init_bbox": box})
+    results = [tracker.track(frame) for frame in frames[1:]]
+    assert all(np.isfinite(r["target_bbox"]).all() and len(r["target_bbox"]) == 4 for r in results)
+    for out in outputs:
+        assert out["score_map_app"].dtype == torch.bfloat16 and out["motion_map"].dtype == torch.bfloat16
+        assert out["score_map"].dtype == torch.float32
+        with torch.no_grad():
+            expected = network.score_fusion(out["score_map_app"].float(), out["motion_map"].float())
+        assert torch.equal(out["score_map"], expected["score_map"])
 
 
 def test_unknown_history_mode_names_the_key() -> None:

@@ -5,8 +5,9 @@
 Both trackers get the same backbone and head weights (random: speed does not depend on them) and track the same
 in-memory synthetic sequence side by side: frame by frame, ostrack's ``track()`` and cmrtrack's, in alternating
 order, so a change of machine load hits both alike. Each round restarts both trackers on the sequence. Prints the
-median ``track()`` time per frame after ``--warmup`` frames of each round and the ratio cmrtrack / ostrack as a
-markdown table.
+median ``track()`` time per frame after ``--warmup`` frames of each round, the ratio of the two medians, and the
+median over frames of the ratio of the two trackers' times on the same frame (paired, taken a few milliseconds
+apart, so less sensitive to load that changes over seconds), as a markdown table.
 """
 from __future__ import annotations
 
@@ -83,12 +84,13 @@ def main() -> int:
             for name, values in time_round(trackers, frames, init_box, args.warmup).items():
                 times[name] += values
         ms = {name: 1000 * statistics.median(t) for name, t in times.items()}
-        rows.append((precision, ms["ostrack"], ms["cmrtrack"], ms["cmrtrack"] / ms["ostrack"]))
+        paired = statistics.median(c / o for c, o in zip(times["cmrtrack"], times["ostrack"]))
+        rows.append((precision, ms["ostrack"], ms["cmrtrack"], ms["cmrtrack"] / ms["ostrack"], paired))
     print(f"{args.config}, {torch.get_num_threads()} threads, {args.rounds} x {args.frames} frames per tracker\n")
-    print("| precision | ostrack ms/frame | cmrtrack ms/frame | cmrtrack / ostrack |")
-    print("|---|---:|---:|---:|")
-    for precision, base, cmr, ratio in rows:
-        print(f"| {precision} | {base:.1f} | {cmr:.1f} | {ratio:.3f} |")
+    print("| precision | ostrack ms/frame | cmrtrack ms/frame | cmrtrack / ostrack | median per-frame ratio |")
+    print("|---|---:|---:|---:|---:|")
+    for precision, base, cmr, ratio, paired in rows:
+        print(f"| {precision} | {base:.1f} | {cmr:.1f} | {ratio:.3f} | {paired:.3f} |")
     return 0
 
 

@@ -69,7 +69,7 @@ class CMRTrack(OSTrack):
         if self.score_fusion is None:
             out["reliability"] = score_app.new_ones(score_app.shape[0], 1)
         else:
-            fused = self.score_fusion(score_app, motion.to(score_app.dtype))
+            fused = self.score_fusion(score_app, motion)
             out["score_map"] = fused["score_map"]
             out["reliability"] = fused["reliability"]
             out["pred_boxes"] = self.box_head.cal_bbox(out["score_map"], out["size_map"],

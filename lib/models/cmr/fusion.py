@@ -15,25 +15,26 @@ EPS = 1e-4
 
 def logit(p: torch.Tensor) -> torch.Tensor:
     """``log(p / (1 - p))`` with ``p`` clamped to ``[EPS, 1 - EPS]``."""
-    p = p.clamp(EPS, 1.0 - EPS)
-    return torch.log(p) - torch.log1p(-p)
+    return torch.logit(p, eps=EPS)
 
 
-def soft_argmax(maps: torch.Tensor, temperature: float = 1.0) -> torch.Tensor:
-    """(B, 1, H, W) probability maps -> (B, 2) centres ``(x, y)`` in [0, 1], weights ``softmax(logit(map)/T)``."""
-    b, _, h, w = maps.shape
-    weights = torch.softmax(logit(maps).flatten(1) / temperature, dim=1).view(b, h, w)
-    xs = (torch.arange(w, device=maps.device, dtype=maps.dtype) + 0.5) / w
-    ys = (torch.arange(h, device=maps.device, dtype=maps.dtype) + 0.5) / h
-    return torch.stack([(weights.sum(dim=1) * xs).sum(dim=1), (weights.sum(dim=2) * ys).sum(dim=1)], dim=1)
+def soft_argmax(logits: torch.Tensor, temperature: float = 1.0) -> torch.Tensor:
+    """(B, K, H, W) logits of K probability maps -> (B, K, 2) centres ``(x, y)`` in [0, 1], one per map, with
+    weights ``softmax(logits / T)`` over each map's cells."""
+    b, k, h, w = logits.shape
+    weights = torch.softmax(logits.flatten(2) / temperature, dim=2).view(b, k, h, w)
+    xs = torch.linspace(0.5 / w, 1.0 - 0.5 / w, w, device=logits.device, dtype=logits.dtype)
+    ys = torch.linspace(0.5 / h, 1.0 - 0.5 / h, h, device=logits.device, dtype=logits.dtype)
+    return torch.stack([weights.sum(dim=2) @ xs, weights.sum(dim=3) @ ys], dim=-1)
 
 
-def reliability_features(score: torch.Tensor, motion: torch.Tensor, temperature: float) -> torch.Tensor:
-    """``[p_s, p_m, d_sm]`` (B, 3): the peaks of both maps and the distance of their soft-argmax centres / sqrt(2)."""
-    p_s = score.flatten(1).amax(dim=1)
-    p_m = motion.flatten(1).amax(dim=1)
-    d_sm = (soft_argmax(score, temperature) - soft_argmax(motion, temperature)).norm(dim=1) / math.sqrt(2.0)
-    return torch.stack([p_s, p_m, d_sm], dim=1)
+def reliability_features(maps: torch.Tensor, logits: torch.Tensor, temperature: float) -> torch.Tensor:
+    """``[p_s, p_m, d_sm]`` (B, 3) from ``maps`` = ``[S_t, M_t]`` (B, 2, H, W) and their ``logit``: the peaks of both
+    maps and the distance of their soft-argmax centres / sqrt(2)."""
+    peaks = maps.flatten(2).amax(dim=2)
+    centres = soft_argmax(logits, temperature)
+    d_sm = (centres[:, 0] - centres[:, 1]).norm(dim=1, keepdim=True) / math.sqrt(2.0)
+    return torch.cat([peaks, d_sm], dim=1)
 
 
 class ScoreFusion(nn.Module):
@@ -65,12 +66,19 @@ class ScoreFusion(nn.Module):
                             if learned_reliability else None)
 
     def forward(self, score: torch.Tensor, motion: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Returns ``score_map`` (S_final), ``score_map_motion`` (S_m), ``delta`` (B,1,H,W), ``reliability`` (B,1)."""
-        delta = self.residual_scale * torch.tanh(self.residual(torch.cat([score, motion], dim=1)))
-        motion_score = torch.sigmoid(logit(score) + delta)
+        """Returns ``score_map`` (S_final), ``score_map_motion`` (S_m), ``delta`` (B,1,H,W), ``reliability`` (B,1).
+
+        Computes in the dtype of its own parameters, whatever the inputs' dtype: the test tracker keeps this module
+        in float32 when the network runs in bf16 or fp16 (see :mod:`lib.test.tracker.cmrtrack`).
+        """
+        dtype = self.residual[0].weight.dtype
+        maps = torch.cat([score.to(dtype), motion.to(dtype)], dim=1)
+        score, logits = maps[:, :1], logit(maps)
+        delta = self.residual_scale * torch.tanh(self.residual(maps))
+        motion_score = torch.sigmoid(logits[:, :1] + delta)
         if self.reliability is None:
             reliability = score.new_ones(score.shape[0], 1)
         else:
-            reliability = self.reliability(reliability_features(score, motion, self.temperature).detach())
-        fused = score + self.beta * reliability.view(-1, 1, 1, 1) * (motion_score - score)
+            reliability = self.reliability(reliability_features(maps, logits, self.temperature).detach())
+        fused = torch.lerp(score, motion_score, self.beta * reliability.view(-1, 1, 1, 1))
         return {"score_map": fused, "score_map_motion": motion_score, "delta": delta, "reliability": reliability}

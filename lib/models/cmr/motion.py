@@ -25,15 +25,8 @@ class DifferenceMap(nn.Module):
         self.register_buffer("std", torch.tensor(list(std), dtype=torch.float32).view(1, -1, 1, 1), persistent=False)
 
     def forward(self, current: torch.Tensor, history: torch.Tensor) -> torch.Tensor:
-        """(B, C, H, W) normalised crops -> (B, 1, H, W) in [0, 1].
-
-        In eval mode the channel mean is one weighted sum (``einsum``), which is about twice as fast for the
-        channels-last crops the test tracker makes; equal up to rounding.
-        """
-        if self.training:
-            return ((current - history) * self.std.to(current.dtype)).abs().mean(dim=1, keepdim=True)
-        weights = (self.std.flatten() / self.std.numel()).to(current.dtype)
-        return torch.einsum("bchw,c->bhw", (current - history).abs_(), weights).unsqueeze(1)
+        """(B, C, H, W) normalised crops -> (B, 1, H, W) in [0, 1]."""
+        return ((current - history) * self.std.to(current.dtype)).abs().mean(dim=1, keepdim=True)
 
 
 def resize_to_grid(maps: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
@@ -68,6 +61,8 @@ class MotionEvidenceEncoder(nn.Module):
         self.block1 = _conv_bn_relu(1, hidden)
         self.block2 = _conv_bn_relu(hidden, hidden)
         self.predict = nn.Conv2d(hidden, 1, 1)
+        self._folded: tuple[torch.Tensor, ...] = ()
+        self._folded_key: tuple | None = None
 
     def forward(self, diff: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
         if self.input_stride > 1:
@@ -82,14 +77,38 @@ class MotionEvidenceEncoder(nn.Module):
         one-channel first convolution as a matrix product over 3 x 3 patches (oneDNN is slow for a single input
         channel), channels-last layout after it. Equal to the training path up to rounding."""
         batch, _, height, width = diff.shape
-        weight, bias = _fold_batch_norm(self.block1[0], self.block1[1])
+        patch_weight, bias1, weight2, bias2, weight3 = self._inference_weights()
         padded = F.pad(diff[:, 0], (1, 1, 1, 1))
         patches = torch.stack([padded[:, i:i + height, j:j + width] for i in range(3) for j in range(3)], dim=-1)
-        x = torch.addmm(bias, patches.view(-1, 9), weight.view(weight.shape[0], 9).t()).relu_()
+        x = torch.addmm(bias1, patches.view(-1, 9), patch_weight).relu_()
         x = x.view(batch, height, width, -1).permute(0, 3, 1, 2)
-        weight, bias = _fold_batch_norm(self.block2[0], self.block2[1])
-        x = F.conv2d(x, weight.contiguous(memory_format=torch.channels_last), bias, padding=1).relu_()
-        return F.conv2d(x, self.predict.weight.contiguous(memory_format=torch.channels_last), self.predict.bias)
+        x = F.conv2d(x, weight2, bias2, padding=1).relu_()
+        return F.conv2d(x, weight3, self.predict.bias)
+
+    def _inference_weights(self) -> tuple[torch.Tensor, ...]:
+        """(first convolution as a (9, hidden) matrix, its bias, second convolution channels-last, its bias, the
+        1x1 convolution channels-last), BatchNorm folded in.
+
+        Without gradients (tracking) they are computed once and reused until a parameter or running statistic
+        changes (new storage after ``.to()``, or an in-place update such as ``load_state_dict``, which bumps the
+        tensor's version); with gradients enabled (so that they flow), or for parameters made under
+        ``torch.inference_mode`` (which have no version counter), they are recomputed every call.
+        """
+        sources = [*self.block1[0].parameters(), *self.block1[1].parameters(), *self.block1[1].buffers(),
+                   *self.block2[0].parameters(), *self.block2[1].parameters(), *self.block2[1].buffers(),
+                   self.predict.weight]
+        cacheable = not torch.is_grad_enabled() and not any(t.is_inference() for t in sources)
+        key = tuple((t.data_ptr(), t._version, t.dtype, t.device) for t in sources) if cacheable else None
+        if not cacheable or self._folded_key != key:
+            weight1, bias1 = _fold_batch_norm(self.block1[0], self.block1[1])
+            weight2, bias2 = _fold_batch_norm(self.block2[0], self.block2[1])
+            folded = (weight1.view(weight1.shape[0], 9).t(), bias1,
+                      weight2.contiguous(memory_format=torch.channels_last), bias2,
+                      self.predict.weight.contiguous(memory_format=torch.channels_last))
+            if not cacheable:
+                return folded
+            self._folded, self._folded_key = folded, key
+        return self._folded
 
 
 def _fold_batch_norm(conv: nn.Conv2d, norm: nn.BatchNorm2d) -> tuple[torch.Tensor, torch.Tensor]:

@@ -9,6 +9,9 @@ The history ``X_{t-1}`` given to the network with the search crop ``X_t`` is (``
 On the first tracked frame the history is the initial frame (cropped with the current window in both modes). No
 counterfactual input is built at test time. The network's ``score_map`` is the fused map ``S_final``, so the
 baseline's Hann window, peak decoding and absent-target rule apply unchanged.
+
+Precision: at ``bf16`` or ``fp16`` the score fusion stays in float32, as autocast keeps ``log`` and ``softmax`` in
+float32; its maps are (1, 1, 16, 16), so this costs nothing and saves the casts of its many small operations.
 """
 from __future__ import annotations
 
@@ -34,6 +37,8 @@ class CMRTrackTracker(OSTrackTracker):
         if mode not in HISTORY_MODES:
             raise ConfigError(f"TEST.HISTORY_MODE must be one of {', '.join(HISTORY_MODES)}, got {mode!r}")
         super().__init__(params, network)
+        if self.network.score_fusion is not None:
+            self.network.score_fusion.float()
         self.history_mode = mode
         self.previous_search: torch.Tensor | None = None
 

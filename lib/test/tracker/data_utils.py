@@ -22,9 +22,13 @@ class Preprocessor:
         self.std = torch.tensor(list(std), dtype=torch.float32, device=self.device).view(1, 3, 1, 1)
 
     def process(self, crop_bgr: np.ndarray) -> torch.Tensor:
-        """(S, S, 3) uint8 BGR -> (1, 3, S, S) ``dtype`` tensor on ``device``."""
+        """(S, S, 3) uint8 BGR -> (1, 3, S, S) ``dtype`` tensor on ``device``, contiguous (NCHW).
+
+        The planes are made contiguous before the float conversion: elementwise results do not depend on the
+        memory layout, and the patch embedding and the difference map are faster on NCHW than on channels-last.
+        """
         if crop_bgr.ndim != 3 or crop_bgr.shape[2] != 3:
             raise ValueError(f"expected an (H, W, 3) crop, got shape {crop_bgr.shape}")
-        rgb = np.ascontiguousarray(crop_bgr[:, :, ::-1])
-        tensor = torch.from_numpy(rgb).to(self.device).permute(2, 0, 1).unsqueeze(0).float()
+        planes = np.ascontiguousarray(crop_bgr[:, :, ::-1].transpose(2, 0, 1))  # (3, S, S) RGB, contiguous
+        tensor = torch.from_numpy(planes).to(self.device).unsqueeze(0).float()
         return ((tensor / 255.0 - self.mean) / self.std).to(self.dtype)
