@@ -206,6 +206,20 @@ def test_no_counterfactual_map_without_counterfactual_input() -> None:
     assert "motion_map_cf" not in out and len(calls) == 1
 
 
+def test_a_given_difference_map_replaces_the_history() -> None:
+    torch.manual_seed(0)
+    model = CMR.build_model(tiny_cfg(), training=False).eval()
+    z, x, h = inputs()
+    with torch.no_grad():
+        from_history = model(z, x, h)
+        from_diff = model(z, x, diff=from_history["diff_map"])
+    for key in ("pred_boxes", "score_map", "motion_map", "reliability"):
+        assert torch.equal(from_history[key], from_diff[key]), key
+    for bad in ({}, {"history": h, "diff": from_history["diff_map"]}):
+        with pytest.raises(ValueError, match="exactly one of history and diff"):
+            model(z, x, **bad)
+
+
 def test_alpha_and_beta_zero_reproduce_the_baseline() -> None:
     torch.manual_seed(0)
     model = CMR.build_model(tiny_cfg("MODEL.CMR.ALPHA=0", "MODEL.CMR.BETA=0"), training=False).eval()

@@ -7,8 +7,11 @@ import numpy as np
 import pytest
 import torch
 
+from lib.models.cmr.motion import DifferenceMap
 from lib.registry import get_script
 from lib.test.evaluation.datasets import get_dataset
+from lib.test.tracker.cmrtrack import pixel_difference
+from lib.test.tracker.data_utils import Preprocessor
 from lib.utils.crop import crop_image
 from lib.utils.errors import ConfigError
 
@@ -34,7 +37,21 @@ def frames_and_box(tiny_antiuav: Path) -> tuple[list[np.ndarray], list[float]]:
     return list(sequence.iter_frames())[:6], sequence.labels.boxes[0].tolist()
 
 
-def test_aligned_history_of_a_static_scene_equals_the_search_crop(tiny_antiuav: Path) -> None:
+def test_pixel_difference_equals_the_networks_difference_map() -> None:
+    rng = np.random.default_rng(0)
+    current, history = (rng.integers(0, 256, (24, 24, 3), dtype=np.uint8) for _ in range(2))
+    cfg = CMR.parameters_fn()("vit_tiny_synth", [], checkpoint="unused.pth.tar", device="cpu").cfg
+    preprocessor = Preprocessor(cfg.DATA.MEAN, cfg.DATA.STD)
+    expected = DifferenceMap(cfg.DATA.STD)(preprocessor.process(current), preprocessor.process(history))
+    diff = pixel_difference(current, history)
+    assert diff.shape == (1, 1, 24, 24) and diff.dtype == torch.float32
+    torch.testing.assert_close(diff, expected, atol=1e-6, rtol=0)
+    by_hand = np.abs(current.astype(np.float64) - history).mean(axis=2) / 255.0
+    np.testing.assert_allclose(diff[0, 0].numpy(), by_hand, atol=1e-6)
+    assert pixel_difference(current, history, dtype=torch.bfloat16).dtype == torch.bfloat16
+
+
+def test_aligned_history_of_a_static_scene_gives_no_difference(tiny_antiuav: Path) -> None:
     tracker, calls, outputs = make_tracker()
     frames, box = frames_and_box(tiny_antiuav)
     tracker.initialize(frames[0], {"init_bbox": box})
@@ -42,8 +59,7 @@ def test_aligned_history_of_a_static_scene_equals_the_search_crop(tiny_antiuav: 
         tracker.track(frames[0])
     assert len(calls) == 3
     for call, out in zip(calls, outputs):
-        template, search, history = call["args"]
-        assert torch.equal(search, history)
+        assert float(call["kwargs"]["diff"].abs().max()) == 0.0
         assert float(out["diff_map"].abs().max()) == 0.0
 
 
@@ -54,21 +70,26 @@ def test_aligned_history_is_the_previous_frame_in_the_current_window(tiny_antiua
     for k in range(1, 4):
         window = tracker.search_window()
         tracker.track(frames[k])
-        _, search, history = calls[-1]["args"]
+        _, search = calls[-1]["args"]
         assert torch.equal(search, tracker.preprocess(crop_image(frames[k], window)))
-        assert torch.equal(history, tracker.preprocess(crop_image(frames[k - 1], window)))
+        expected = pixel_difference(crop_image(frames[k], window), crop_image(frames[k - 1], window))
+        assert torch.equal(calls[-1]["kwargs"]["diff"], expected)
 
 
 def test_stored_history_is_the_previous_search_crop(tiny_antiuav: Path) -> None:
     tracker, calls, _ = make_tracker("TEST.HISTORY_MODE=stored")
     frames, box = frames_and_box(tiny_antiuav)
     tracker.initialize(frames[0], {"init_bbox": box})
-    first_window = tracker.search_window()
+    crops = []
     for k in range(1, 5):
+        window = tracker.search_window()
+        crops.append(crop_image(frames[k], window))
+        if k == 1:
+            first_history = crop_image(frames[0], window)
         tracker.track(frames[k])
-    assert torch.equal(calls[0]["args"][2], tracker.preprocess(crop_image(frames[0], first_window)))
-    for previous, current in zip(calls, calls[1:]):
-        assert torch.equal(current["args"][2], previous["args"][1])
+    assert torch.equal(calls[0]["kwargs"]["diff"], pixel_difference(crops[0], first_history))
+    for k in range(1, 4):
+        assert torch.equal(calls[k]["kwargs"]["diff"], pixel_difference(crops[k], crops[k - 1]))
 
 
 def test_one_forward_per_frame_and_no_counterfactual(tiny_antiuav: Path) -> None:
@@ -77,7 +98,7 @@ def test_one_forward_per_frame_and_no_counterfactual(tiny_antiuav: Path) -> None
     tracker.initialize(frames[0], {"init_bbox": box})
     results = [tracker.track(frame) for frame in frames[1:]]
     assert len(calls) == len(frames) - 1
-    assert all(len(c["args"]) == 3 and "history_counterfactual" not in c["kwargs"] for c in calls)
+    assert all(len(c["args"]) == 2 and set(c["kwargs"]) == {"diff"} for c in calls)
     assert all("motion_map_cf" not in out for out in outputs)
     for result in results:
         x, y, w, h = result["target_bbox"]

@@ -43,24 +43,32 @@ class CMRTrack(OSTrack):
         self.score_fusion = score_fusion
         self.alpha = alpha if token_modulation else 0.0
 
-    def motion(self, search: torch.Tensor, history: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(D_t, M_t)``: (B,1,Hx,Wx) difference map and (B,1,Hs,Ws) motion map."""
-        diff = self.difference(search, history)
-        return diff, self.motion_encoder(diff, (self.feat_sz_s, self.feat_sz_s))
+    def motion(self, diff: torch.Tensor) -> torch.Tensor:
+        """``M_t`` (B,1,Hs,Ws) on the score-map grid from the difference map ``D_t`` (B,1,Hx,Wx)."""
+        return self.motion_encoder(diff, (self.feat_sz_s, self.feat_sz_s))
 
     def profile_inputs(self, template: torch.Tensor, search: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """Inputs of one tracking step for ``tracking/profile_model.py``: a history crop beside the search crop."""
         return template, search, search.roll(shifts=1, dims=-1)
 
-    def forward(self, template: torch.Tensor, search: torch.Tensor, history: torch.Tensor,
-                history_counterfactual: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+    def forward(self, template: torch.Tensor, search: torch.Tensor, history: torch.Tensor | None = None,
+                history_counterfactual: torch.Tensor | None = None,
+                diff: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """Everything :class:`OSTrack` returns, with ``score_map`` the final map ``S_final``, plus
         ``score_map_app`` (S_t), ``motion_map`` (M_t), ``diff_map`` (D_t), ``reliability`` (B, 1) and, only when
         ``history_counterfactual`` (the target-erased history, training) is given, ``motion_map_cf`` (M~_t).
         ``pred_boxes`` is decoded at the peak of ``S_final``.
+
+        The motion input is either ``history`` (training) or ``diff``, a ``D_t`` (B, 1, Hx, Wx) in [0, 1] that the
+        caller computed the same way from the same crops (the test tracker does, from its uint8 crops); exactly
+        one of the two is given.
         """
+        if (history is None) == (diff is None):
+            raise ValueError("CMRTrack.forward: give exactly one of history and diff")
         feat = self.forward_backbone(template, search)
-        diff, motion = self.motion(search, history)
+        if diff is None:
+            diff = self.difference(search, history)
+        motion = self.motion(diff)
         feat_map = self.search_feature_map(feat)
         if self.alpha != 0.0:
             feat_map = feat_map * (1.0 + self.alpha * motion.to(feat_map.dtype))
@@ -76,7 +84,7 @@ class CMRTrack(OSTrack):
                                                        out["offset_map"]).view(-1, 1, 4)
         out.update(score_map_app=score_app, motion_map=motion, diff_map=diff, backbone_feat=feat)
         if history_counterfactual is not None:
-            out["motion_map_cf"] = self.motion(search, history_counterfactual)[1]
+            out["motion_map_cf"] = self.motion(self.difference(search, history_counterfactual))
         return out
 
 

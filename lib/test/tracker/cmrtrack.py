@@ -1,14 +1,18 @@
 """CMRTrack's test tracker: the baseline's procedure with a history crop, causal, one forward pass per frame.
 
-The history ``X_{t-1}`` given to the network with the search crop ``X_t`` is (``TEST.HISTORY_MODE``):
+The history ``X_{t-1}`` paired with the search crop ``X_t`` is (``TEST.HISTORY_MODE``):
 
 - ``aligned`` (default, as in training): the previous frame cropped with the *current* search window, so that a
   static scene point falls on the same crop pixel in both crops;
 - ``stored``: the previous frame's search crop as it was cut (the paper's wording).
 
 On the first tracked frame the history is the initial frame (cropped with the current window in both modes). No
-counterfactual input is built at test time. The network's ``score_map`` is the fused map ``S_final``, so the
-baseline's Hann window, peak decoding and absent-target rule apply unchanged.
+counterfactual input is built at test time. The tracker computes ``D_t = mean_c |X_t - X_{t-1}|`` itself, from the
+two uint8 crops (:func:`pixel_difference`), and hands it to the network as ``diff``: the same map that the network's
+:class:`~lib.models.cmr.motion.DifferenceMap` computes from the normalised crops in training (pixels / 255, equal up
+to float rounding), without normalising the history crop, and exact where a bf16 network would round it. The
+network's ``score_map`` is the fused map ``S_final``, so the baseline's Hann window, peak decoding and
+absent-target rule apply unchanged.
 
 Precision: at ``bf16`` or ``fp16`` the score fusion stays in float32, as autocast keeps ``log`` and ``softmax`` in
 float32; its maps are (1, 1, 16, 16), so this costs nothing and saves the casts of its many small operations.
@@ -17,6 +21,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import cv2
 import numpy as np
 import torch
 from torch import nn
@@ -27,6 +32,14 @@ from lib.utils.crop import CropWindow, crop_image
 from lib.utils.errors import ConfigError
 
 HISTORY_MODES = ("aligned", "stored")
+CHANNEL_MEAN = np.full((1, 3), 1.0 / (3 * 255.0), dtype=np.float32)  # mean over 3 channels of pixels / 255
+
+
+def pixel_difference(current: np.ndarray, history: np.ndarray, device: torch.device | str = "cpu",
+                     dtype: torch.dtype = torch.float32) -> torch.Tensor:
+    """``D_t = mean_c |X_t - X_{t-1}|`` of two (S, S, 3) uint8 crops, in [0, 1] (pixel / 255): (1, 1, S, S)."""
+    diff = cv2.transform(cv2.absdiff(current, history).astype(np.float32), CHANNEL_MEAN)
+    return torch.from_numpy(diff).to(device=device, dtype=dtype)[None, None]
 
 
 class CMRTrackTracker(OSTrackTracker):
@@ -40,21 +53,22 @@ class CMRTrackTracker(OSTrackTracker):
         if self.network.score_fusion is not None:
             self.network.score_fusion.float()
         self.history_mode = mode
-        self.previous_search: torch.Tensor | None = None
+        self.previous_crop: np.ndarray | None = None
 
     def initialize(self, image: np.ndarray, info: dict[str, Any]) -> dict[str, Any]:
         """As the baseline; the initial frame becomes the first history."""
-        self.previous_search = None
+        self.previous_crop = None
         return super().initialize(image, info)
 
-    def history(self, window: CropWindow) -> torch.Tensor:
-        """(1, 3, S, S) history crop for the current search ``window``."""
-        if self.history_mode == "stored" and self.previous_search is not None:
-            return self.previous_search
-        return self.preprocess(crop_image(self.prev_image, window))
+    def history(self, window: CropWindow) -> np.ndarray:
+        """(S, S, 3) uint8 history crop for the current search ``window``."""
+        if self.history_mode == "stored" and self.previous_crop is not None:
+            return self.previous_crop
+        return crop_image(self.prev_image, window)
 
     def run_network(self, search: torch.Tensor, image: np.ndarray, window: CropWindow) -> dict[str, torch.Tensor]:
-        """``network(template, search, history)``; the search crop is kept as the next ``stored`` history."""
-        history = self.history(window)
-        self.previous_search = search
-        return self.network(self.template, search, history)
+        """``network(template, search, diff=D_t)``; the search crop is kept as the next ``stored`` history."""
+        crop = crop_image(image, window)  # the uint8 crop that ``search`` was made from
+        diff = pixel_difference(crop, self.history(window), self.params.device, self.params.dtype)
+        self.previous_crop = crop
+        return self.network(self.template, search, diff=diff)
