@@ -25,7 +25,7 @@ class Preprocessor:
         """(S, S, 3) uint8 BGR -> (1, 3, S, S) ``dtype`` tensor on ``device``, contiguous (NCHW).
 
         The planes are made contiguous before the float conversion: elementwise results do not depend on the
-        memory layout, and the patch embedding and the difference map are faster on NCHW than on channels-last.
+        memory layout, and the patch embedding is faster on NCHW than on a channels-last view.
         """
         if crop_bgr.ndim != 3 or crop_bgr.shape[2] != 3:
             raise ValueError(f"expected an (H, W, 3) crop, got shape {crop_bgr.shape}")
