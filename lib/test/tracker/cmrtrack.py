@@ -66,9 +66,8 @@ class CMRTrackTracker(OSTrackTracker):
             return self.previous_crop
         return crop_image(self.prev_image, window)
 
-    def run_network(self, search: torch.Tensor, image: np.ndarray, window: CropWindow) -> dict[str, torch.Tensor]:
+    def run_network(self, search: torch.Tensor, crop: np.ndarray, window: CropWindow) -> dict[str, torch.Tensor]:
         """``network(template, search, diff=D_t)``; the search crop is kept as the next ``stored`` history."""
-        crop = crop_image(image, window)  # the uint8 crop that ``search`` was made from
         diff = pixel_difference(crop, self.history(window), self.params.device, self.params.dtype)
         self.previous_crop = crop
         return self.network(self.template, search, diff=diff)

@@ -66,8 +66,8 @@ class OSTrackTracker(BaseTracker):
         self.frame_id += 1
         window = self.search_window()
         with torch.inference_mode():
-            search = self.preprocess(crop_image(image, window))
-            out = self.run_network(search, image, window)
+            crop = crop_image(image, window)
+            out = self.run_network(self.preprocess(crop), crop, window)
             box, score = self.decode(out, window)
         return {"target_bbox": self.update_state(box, score, image), "best_score": score}
 
@@ -79,8 +79,9 @@ class OSTrackTracker(BaseTracker):
         """(S, S, 3) uint8 BGR crop -> (1, 3, S, S) network input."""
         return self.preprocessor.process(crop)
 
-    def run_network(self, search: torch.Tensor, image: np.ndarray, window: CropWindow) -> dict[str, torch.Tensor]:
-        """Network outputs for the search tensor (1, 3, S, S) cut from ``image`` with ``window``."""
+    def run_network(self, search: torch.Tensor, crop: np.ndarray, window: CropWindow) -> dict[str, torch.Tensor]:
+        """Network outputs for the search tensor (1, 3, S, S) made from ``crop`` ((S, S, 3) uint8, cut with
+        ``window``)."""
         return self.network(template=self.template, search=search)
 
     def decode(self, out: dict[str, torch.Tensor], window: CropWindow) -> tuple[np.ndarray, float]:
