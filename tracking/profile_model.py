@@ -48,9 +48,14 @@ def count_parameters(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())
 
 
-def macs_all_ops(model: nn.Module, inputs: tuple) -> int:
-    """Multiply-accumulates of every operation of one forward (FLOPs / 2 of ``FlopCounterMode``), attention
-    computed explicitly so that its matrix products are counted."""
+LAYER_OPS = ("convolution", "mm", "addmm")  # what Conv2d and Linear dispatch to; attention products are bmm
+
+
+def count_macs(model: nn.Module, inputs: tuple) -> tuple[int, int]:
+    """Multiply-accumulates of one forward (FLOPs / 2 of ``FlopCounterMode``, bias excluded): (every operation,
+    convolutions and linear layers only). Attention is computed explicitly so that its matrix products are counted
+    in the first; the second counts the operations that layers dispatch to, so that a convolution written
+    functionally (Phi's folded eval path) counts as the layer it is."""
     counter = FlopCounterMode(display=False)
     set_explicit_attention(model, True)
     try:
@@ -58,32 +63,9 @@ def macs_all_ops(model: nn.Module, inputs: tuple) -> int:
             model(*inputs)
     finally:
         set_explicit_attention(model, False)
-    return counter.get_total_flops() // 2
-
-
-def _layer_macs(module: nn.Module, output: torch.Tensor) -> int:
-    """MACs of one Conv2d / Linear call: output elements times the multiply-adds per element (bias excluded)."""
-    if isinstance(module, nn.Conv2d):
-        kh, kw = module.kernel_size
-        return output.numel() * (module.in_channels // module.groups) * kh * kw
-    return output.numel() * module.in_features
-
-
-def macs_conv_linear(model: nn.Module, inputs: tuple) -> int:
-    """Multiply-accumulates of the ``nn.Conv2d`` and ``nn.Linear`` layers only (published-table convention)."""
-    total = [0]
-
-    def hook(module: nn.Module, _args: tuple, output: torch.Tensor) -> None:
-        total[0] += _layer_macs(module, output)
-
-    handles = [m.register_forward_hook(hook) for m in model.modules() if isinstance(m, (nn.Conv2d, nn.Linear))]
-    try:
-        with torch.inference_mode():
-            model(*inputs)
-    finally:
-        for handle in handles:
-            handle.remove()
-    return total[0]
+    by_op = counter.get_flop_counts()["Global"]
+    layers = sum(flops for op, flops in by_op.items() if op.__name__.split(".")[0] in LAYER_OPS)
+    return counter.get_total_flops() // 2, layers // 2
 
 
 def interleaved_latency_ms(forwards: dict[str, Callable[[], object]], device: torch.device, runs: int,
@@ -141,8 +123,9 @@ def main() -> int:
     print(f"{args.script} {args.config}: template {sizes[0]}, search {sizes[1]}, device {device}, "
           f"{torch.get_num_threads()} CPU threads")
     print(f"parameters: {count_parameters(model) / 1e6:.2f} M")
-    print(f"MACs, all operations (FlopCounterMode): {macs_all_ops(model, inputs) / 1e9:.2f} G")
-    print(f"MACs, conv/linear layers only: {macs_conv_linear(model, inputs) / 1e9:.2f} G")
+    all_ops, layers = count_macs(model, inputs)
+    print(f"MACs, all operations (FlopCounterMode): {all_ops / 1e9:.2f} G")
+    print(f"MACs, conv/linear layers only: {layers / 1e9:.2f} G")
     forwards = {}
     for name in args.precision:
         net = model if name == "fp32" else copy.deepcopy(model).to(DTYPES[name])
