@@ -73,6 +73,14 @@ STUDIES: dict[str, tuple[Variant, ...]] = {
         Variant("cmrtrack", "default (gamma 1.0, alpha 0.5, beta 0.5, m 0.12)", "cmrtrack", "vit_tiny_synth",
                 paper=CMRTRACK_PAPER),
     ),
+    # Not a table of the paper: tests the diagnosis in docs/results.md that CMRTrack loses abrupt jumps because
+    # consecutive training frames almost never show the target and its previous position apart.
+    "diagnosis": (
+        BASELINE,
+        Variant("history_gap_8", "CMRTrack, training history gap k in [1, 8]", "cmrtrack", "vit_tiny_synth",
+                ("DATA.HISTORY.MAX_GAP=8",)),
+        CMRTRACK,
+    ),
 }
 
 
