@@ -294,7 +294,7 @@ def test_cmrtrack_configs_equal_the_baseline_outside_the_plugin(config: str) -> 
     plugin_train = {"MOTION_WEIGHT", "CF_WEIGHT", "CF_BG_WEIGHT", "REL_WEIGHT", "FUSION_WEIGHT"}
     assert ours["DATA"] == theirs["DATA"]
     assert {k: v for k, v in ours["TRAIN"].items() if k not in plugin_train} == theirs["TRAIN"]
-    assert {k: v for k, v in ours["TEST"].items() if k != "HISTORY_MODE"} == theirs["TEST"]
+    assert {k: v for k, v in ours["TEST"].items() if k not in {"HISTORY_MODE", "WINDOW_ON"}} == theirs["TEST"]
     assert {k: v for k, v in ours["MODEL"].items() if k != "CMR"} == theirs["MODEL"]
 
 

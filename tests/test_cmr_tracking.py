@@ -127,3 +127,32 @@ def test_bf16_tracking_keeps_the_score_fusion_in_float32(tiny_antiuav: Path) -> 
 def test_unknown_history_mode_names_the_key() -> None:
     with pytest.raises(ConfigError, match="TEST.HISTORY_MODE"):
         make_tracker("TEST.HISTORY_MODE=future")
+    with pytest.raises(ConfigError, match="TEST.WINDOW_ON"):
+        make_tracker("TEST.WINDOW_ON=motion")
+
+
+def test_window_on_appearance_leaves_the_motion_correction_unwindowed() -> None:
+    final, _, _ = make_tracker()
+    appearance, _, _ = make_tracker("TEST.WINDOW_ON=appearance")
+    hann = final.output_window
+    s_app = torch.full((1, 1, 16, 16), 0.1)
+    s_app[..., 8, 8] = 0.6
+    s_final = s_app.clone()
+    s_final[..., 2, 3] += 0.3  # motion-aware correction far from the window centre
+    out = {"score_map": s_final, "score_map_app": s_app}
+    torch.testing.assert_close(final.windowed_score(out), hann * s_final)
+    expected = hann * s_app + (s_final - s_app)
+    torch.testing.assert_close(appearance.windowed_score(out), expected)
+    assert appearance.windowed_score(out)[..., 2, 3] > final.windowed_score(out)[..., 2, 3]
+    unchanged = {"score_map": s_app, "score_map_app": s_app}  # no correction: both rules agree
+    torch.testing.assert_close(appearance.windowed_score(unchanged), final.windowed_score(unchanged))
+
+
+def test_window_on_appearance_tracks_and_decodes_its_own_map(tiny_antiuav: Path) -> None:
+    tracker, _, outputs = make_tracker("TEST.WINDOW_ON=appearance")
+    frames, box = frames_and_box(tiny_antiuav)
+    tracker.initialize(frames[0], {"init_bbox": box})
+    result = tracker.track(frames[1])
+    out = outputs[-1]
+    expected = tracker.output_window * out["score_map_app"] + (out["score_map"] - out["score_map_app"])
+    assert result["best_score"] == pytest.approx(float(expected.max()))

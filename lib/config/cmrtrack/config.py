@@ -1,6 +1,6 @@
 """Default configuration of the ``cmrtrack`` script: the baseline's defaults plus the CMR plugin's keys.
 
-Everything outside ``MODEL.CMR``, the ``TRAIN.*_WEIGHT`` loss weights of the plugin and ``TEST.HISTORY_MODE`` is
+Everything outside ``MODEL.CMR``, the ``TRAIN.*_WEIGHT`` loss weights of the plugin, ``TEST.HISTORY_MODE`` and ``TEST.WINDOW_ON`` is
 the ``ostrack`` default, so a cmrtrack experiment differs from its ostrack twin only where it says so.
 """
 from __future__ import annotations
@@ -37,4 +37,5 @@ def default_config() -> ConfigNode:
     cfg.TRAIN.REL_WEIGHT = 1.0  # L_rel
     cfg.TRAIN.FUSION_WEIGHT = 1.0  # L_fusion = focal(S_final, G_t)
     cfg.TEST.HISTORY_MODE = "aligned"  # aligned: previous frame cropped with the current window; stored: previous crop
+    cfg.TEST.WINDOW_ON = "final"  # final: Hann window times S_final; appearance: times S_t, motion correction added
     return cfg

@@ -11,8 +11,15 @@ counterfactual input is built at test time. The tracker computes ``D_t = mean_c 
 two uint8 crops (:func:`pixel_difference`), and hands it to the network as ``diff``: the same map that the network's
 :class:`~lib.models.cmr.motion.DifferenceMap` computes from the normalised crops in training (pixels / 255, equal up
 to float rounding), without normalising the history crop, and exact where a bf16 network would round it. The
-network's ``score_map`` is the fused map ``S_final``, so the baseline's Hann window, peak decoding and
-absent-target rule apply unchanged.
+network's ``score_map`` is the fused map ``S_final``, so the baseline's peak decoding and absent-target rule apply
+unchanged. Where the Hann window goes (``TEST.WINDOW_ON``, with ``TEST.WINDOW``):
+
+- ``final`` (default): the baseline's rule on the fused map, ``hann * S_final``;
+- ``appearance``: ``hann * S_t + (S_final - S_t)``, the window on the appearance map only and the motion-aware
+  correction ``beta r_t (S_m - S_t)`` added unwindowed. ``D_t`` is symmetric in the two frames, so a target that
+  jumps leaves motion evidence both where it is and where it was; the latter is the window's centre, where the
+  fused map's correction there would otherwise be weighted most (docs/results.md, "Why CMRTrack loses a target
+  that jumps").
 
 Precision: at ``bf16`` or ``fp16`` the score fusion stays in float32, as autocast keeps ``log`` and ``softmax`` in
 float32; its maps are (1, 1, 16, 16), so this costs nothing and saves the casts of its many small operations.
@@ -32,6 +39,7 @@ from lib.utils.crop import CropWindow, crop_image
 from lib.utils.errors import ConfigError
 
 HISTORY_MODES = ("aligned", "stored")
+WINDOW_TARGETS = ("final", "appearance")
 CHANNEL_MEAN = np.full((1, 3), 1.0 / (3 * 255.0), dtype=np.float32)  # mean over 3 channels of pixels / 255
 
 
@@ -49,10 +57,14 @@ class CMRTrackTracker(OSTrackTracker):
         mode = params.cfg.TEST.HISTORY_MODE
         if mode not in HISTORY_MODES:
             raise ConfigError(f"TEST.HISTORY_MODE must be one of {', '.join(HISTORY_MODES)}, got {mode!r}")
+        window_on = params.cfg.TEST.WINDOW_ON
+        if window_on not in WINDOW_TARGETS:
+            raise ConfigError(f"TEST.WINDOW_ON must be one of {', '.join(WINDOW_TARGETS)}, got {window_on!r}")
         super().__init__(params, network)
         if self.network.score_fusion is not None:
             self.network.score_fusion.float()
         self.history_mode = mode
+        self.window_on = window_on
         self.previous_crop: np.ndarray | None = None
 
     def initialize(self, image: np.ndarray, info: dict[str, Any]) -> dict[str, Any]:
@@ -71,3 +83,11 @@ class CMRTrackTracker(OSTrackTracker):
         diff = pixel_difference(crop, self.history(window), self.params.device, self.params.dtype)
         self.previous_crop = crop
         return self.network(self.template, search, diff=diff)
+
+    def windowed_score(self, out: dict[str, torch.Tensor]) -> torch.Tensor:
+        """(1, 1, H, W) float32 map to decode: as the baseline for ``final``; for ``appearance`` the Hann window
+        times ``S_t`` plus the unwindowed correction ``S_final - S_t``."""
+        if self.window_on == "final" or self.output_window is None:
+            return super().windowed_score(out)
+        appearance = out["score_map_app"].float()
+        return self.output_window * appearance + (out["score_map"].float() - appearance)

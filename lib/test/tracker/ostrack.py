@@ -86,13 +86,16 @@ class OSTrackTracker(BaseTracker):
 
     def decode(self, out: dict[str, torch.Tensor], window: CropWindow) -> tuple[np.ndarray, float]:
         """-> (box ``[x, y, w, h]`` in image pixels, not clipped; windowed peak score), in float32."""
-        score_map = out["score_map"].float()
-        if self.output_window is not None:
-            score_map = score_map * self.output_window
+        score_map = self.windowed_score(out)
         cxcywh = self.network.box_head.cal_bbox(score_map, out["size_map"].float(), out["offset_map"].float())
         cx, cy, w, h = (cxcywh[0].double().cpu().numpy() * window.out_size).tolist()
         box = window.box_to_image(np.array([cx - 0.5 * w, cy - 0.5 * h, w, h]))
         return box, float(score_map.max())
+
+    def windowed_score(self, out: dict[str, torch.Tensor]) -> torch.Tensor:
+        """(1, 1, H, W) float32 map whose peak is decoded: ``score_map`` times the Hann window (if ``TEST.WINDOW``)."""
+        score_map = out["score_map"].float()
+        return score_map if self.output_window is None else score_map * self.output_window
 
     def update_state(self, box: np.ndarray, score: float, image: np.ndarray) -> list[float]:
         """Take ``box`` as the new state and return it clipped, or return ``[]`` (target absent, state kept)."""
