@@ -17,9 +17,8 @@ unchanged. Where the Hann window goes (``TEST.WINDOW_ON``, with ``TEST.WINDOW``)
 - ``final`` (default): the baseline's rule on the fused map, ``hann * S_final``;
 - ``appearance``: ``hann * S_t + (S_final - S_t)``, the window on the appearance map only and the motion-aware
   correction ``beta r_t (S_m - S_t)`` added unwindowed. ``D_t`` is symmetric in the two frames, so a target that
-  jumps leaves motion evidence both where it is and where it was; the latter is the window's centre, where the
-  fused map's correction there would otherwise be weighted most (docs/results.md, "Why CMRTrack loses a target
-  that jumps").
+  jumps leaves motion evidence both where it is and where it was, and the latter is the window's centre, where
+  ``hann * S_final`` weights it most (docs/results.md, "Testing that diagnosis", compares the rules on val).
 
 Precision: at ``bf16`` or ``fp16`` the score fusion stays in float32, as autocast keeps ``log`` and ``softmax`` in
 float32; its maps are (1, 1, 16, 16), so this costs nothing and saves the casts of its many small operations.
