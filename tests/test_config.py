@@ -21,6 +21,15 @@ def test_attribute_access_and_plain_dict_round_trip() -> None:
         _ = cfg.NO_SUCH
 
 
+def test_choice_returns_an_allowed_value_and_names_the_key_otherwise() -> None:
+    cfg = ConfigNode({"TEST": {"MODE": "a"}})
+    assert cfg.choice("TEST.MODE", ("a", "b")) == "a"
+    with pytest.raises(ConfigError, match=r"TEST.MODE must be one of b, c, got 'a'"):
+        cfg.choice("TEST.MODE", ("b", "c"))
+    with pytest.raises(ConfigError, match="unknown config key 'TEST.NONE'"):
+        cfg.choice("TEST.NONE", ("a",))
+
+
 def test_experiment_file_overrides_defaults_and_inherits_base(tmp_path: Path) -> None:
     (tmp_path / "base.yaml").write_text("TRAIN:\n  EPOCH: 7\n  LR: 1\nDATA:\n  SEARCH:\n    SIZE: 128\n")
     (tmp_path / "child.yaml").write_text("_BASE_: base.yaml\nTRAIN:\n  EPOCH: 3\n  WEIGHT_DECAY: 1e-4\n")

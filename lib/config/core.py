@@ -53,6 +53,13 @@ class ConfigNode(dict):
             node = node[part]
         return node
 
+    def choice(self, dotted: str, allowed: tuple[str, ...]) -> str:
+        """The value at ``dotted``, which must be one of ``allowed`` (ConfigError naming the key otherwise)."""
+        value = self.get_path(dotted)
+        if value not in allowed:
+            raise ConfigError(f"{dotted} must be one of {', '.join(allowed)}, got {value!r}")
+        return value
+
 
 _FLOAT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 

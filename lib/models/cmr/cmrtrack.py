@@ -16,7 +16,6 @@ from lib.models.layers.head import CenterPredictor
 from lib.models.ostrack import build_ostrack
 from lib.models.ostrack.ostrack import OSTrack
 from lib.models.ostrack.vit import VisionTransformer
-from lib.utils.errors import ConfigError
 
 MOTION_SOURCES = ("learned", "raw_difference")
 RELIABILITY_MODES = ("learned", "fixed")
@@ -88,19 +87,12 @@ class CMRTrack(OSTrack):
         return out
 
 
-def _choice(cfg: ConfigNode, key: str, allowed: tuple[str, ...]) -> str:
-    value = cfg.MODEL.CMR[key]
-    if value not in allowed:
-        raise ConfigError(f"MODEL.CMR.{key} must be one of {', '.join(allowed)}, got {value!r}")
-    return value
-
-
 def build_cmrtrack(cfg: ConfigNode, training: bool = True) -> CMRTrack:
     """Build CMRTrack from ``cfg``: the baseline built by :func:`build_ostrack` (pretrained weights included),
     then the plugin's modules, randomly initialised."""
     cmr = cfg.MODEL.CMR
-    source = _choice(cfg, "MOTION_SOURCE", MOTION_SOURCES)
-    reliability = _choice(cfg, "RELIABILITY", RELIABILITY_MODES)
+    source = cfg.choice("MODEL.CMR.MOTION_SOURCE", MOTION_SOURCES)
+    reliability = cfg.choice("MODEL.CMR.RELIABILITY", RELIABILITY_MODES)
     base = build_ostrack(cfg, training)
     motion_encoder = MotionEvidenceEncoder(cmr.MOTION_HIDDEN, cmr.MOTION_INPUT_STRIDE) if source == "learned" else RawDifferenceMotion()
     fusion = (ScoreFusion(beta=cmr.BETA, hidden=cmr.FUSION_HIDDEN, residual_scale=cmr.RESIDUAL_SCALE,

@@ -35,7 +35,6 @@ from torch import nn
 from lib.test.parameter import TrackerParams
 from lib.test.tracker.ostrack import OSTrackTracker
 from lib.utils.crop import CropWindow, crop_image
-from lib.utils.errors import ConfigError
 
 HISTORY_MODES = ("aligned", "stored")
 WINDOW_TARGETS = ("final", "appearance")
@@ -53,16 +52,12 @@ class CMRTrackTracker(OSTrackTracker):
     """The cmrtrack tracker. ``network`` (for tests) replaces the one built from ``params``."""
 
     def __init__(self, params: TrackerParams, network: nn.Module | None = None) -> None:
-        mode = params.cfg.TEST.HISTORY_MODE
-        if mode not in HISTORY_MODES:
-            raise ConfigError(f"TEST.HISTORY_MODE must be one of {', '.join(HISTORY_MODES)}, got {mode!r}")
-        window_on = params.cfg.TEST.WINDOW_ON
-        if window_on not in WINDOW_TARGETS:
-            raise ConfigError(f"TEST.WINDOW_ON must be one of {', '.join(WINDOW_TARGETS)}, got {window_on!r}")
+        history_mode = params.cfg.choice("TEST.HISTORY_MODE", HISTORY_MODES)
+        window_on = params.cfg.choice("TEST.WINDOW_ON", WINDOW_TARGETS)
         super().__init__(params, network)
         if self.network.score_fusion is not None:
             self.network.score_fusion.float()
-        self.history_mode = mode
+        self.history_mode = history_mode
         self.window_on = window_on
         self.previous_crop: np.ndarray | None = None
 
