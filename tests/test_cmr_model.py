@@ -8,7 +8,7 @@ import torch
 import torch.nn.functional as F
 
 from lib.config.core import ConfigNode
-from lib.models.cmr.counterfactual import ERASE_MODES, TargetEraser, box_mask
+from lib.models.cmr.counterfactual import ERASE_MODES, TargetEraser, box_filter, box_mask
 from lib.models.cmr.fusion import ScoreFusion, logit, reliability_features, soft_argmax
 from lib.models.cmr.motion import DifferenceMap, MotionEvidenceEncoder, RawDifferenceMotion
 from lib.models.ostrack import build_ostrack
@@ -180,6 +180,23 @@ def test_eraser_zero_fill_is_black_in_pixel_space() -> None:
                                                   torch.tensor([True]))
     pixels = erased * torch.tensor(STD).view(1, 3, 1, 1) + torch.tensor(MEAN).view(1, 3, 1, 1)
     torch.testing.assert_close(pixels, torch.zeros_like(pixels), atol=1e-6, rtol=0)
+
+
+def test_box_filter_equals_a_border_clipped_average_pool_per_sample_radius() -> None:
+    images = torch.randn(4, 3, 20, 17, generator=torch.Generator().manual_seed(0))
+    radii = torch.tensor([0, 1, 4, 12])
+    filtered = box_filter(images, radii)
+    for b, radius in enumerate(radii.tolist()):
+        expected = F.avg_pool2d(images[b:b + 1], 2 * radius + 1, stride=1, padding=radius, count_include_pad=False)
+        torch.testing.assert_close(filtered[b:b + 1], expected)
+
+
+def test_eraser_blur_fill_is_the_box_filtered_crop_inside_the_box() -> None:
+    images = torch.randn(1, 3, 32, 32, generator=torch.Generator().manual_seed(1))
+    boxes = torch.tensor([[0.25, 0.25, 0.25, 0.125]])
+    erased = TargetEraser(MEAN, STD, mode="blur")(images, boxes, torch.tensor([True]))
+    expected = F.avg_pool2d(images, 17, stride=1, padding=8, count_include_pad=False)  # radius = larger side, 8 px
+    torch.testing.assert_close(erased[0, :, 8:12, 8:16], expected[0, :, 8:12, 8:16])
 
 
 def test_cmrtrack_outputs_shapes_and_ranges() -> None:

@@ -40,13 +40,42 @@ def _masked_channel_mean(images: torch.Tensor, mask: torch.Tensor) -> torch.Tens
     return (images * weight).sum(dim=(2, 3), keepdim=True) / weight.sum(dim=(2, 3), keepdim=True).clamp(min=1.0)
 
 
+def box_filter(images: torch.Tensor, radii: torch.Tensor) -> torch.Tensor:
+    """Mean over the ``(2r + 1) x (2r + 1)`` window of each pixel, ``r = radii[b]`` per sample, clipped at the border.
+
+    Equal to ``avg_pool2d(kernel 2r + 1, stride 1, padding r, count_include_pad=False)`` up to float rounding, at a
+    cost independent of ``r`` (summed-area table instead of a sliding window).
+
+    Args:
+        images: (B, C, H, W).
+        radii: (B,) integer radii >= 0.
+    Returns:
+        (B, C, H, W) filtered images.
+    """
+    height, width = images.shape[-2:]
+    table = F.pad(images.double().cumsum(dim=2).cumsum(dim=3), (1, 0, 1, 0))
+    radii = radii.to(images.device).long().view(-1, 1)
+
+    def bounds(size: int) -> tuple[torch.Tensor, torch.Tensor]:
+        pos = torch.arange(size, device=images.device).view(1, -1)
+        return (pos - radii).clamp(0, size), (pos + radii + 1).clamp(0, size)
+
+    y0, y1 = bounds(height)
+    x0, x1 = bounds(width)
+    channels = images.shape[1]
+
+    def corner(ys: torch.Tensor, xs: torch.Tensor) -> torch.Tensor:
+        rows = table.gather(2, ys[:, None, :, None].expand(-1, channels, -1, width + 1))
+        return rows.gather(3, xs[:, None, None, :].expand(-1, channels, height, -1))
+
+    sums = corner(y1, x1) - corner(y0, x1) - corner(y1, x0) + corner(y0, x0)
+    counts = ((y1 - y0)[:, :, None] * (x1 - x0)[:, None, :]).unsqueeze(1)
+    return (sums / counts).to(images.dtype)
+
+
 def _blurred(images: torch.Tensor, boxes: torch.Tensor, scale: float) -> torch.Tensor:
     sides = (scale * boxes[:, 2:] * images.shape[-1]).amax(dim=1)
-    out = []
-    for image, side in zip(images, sides.tolist()):
-        kernel = 2 * max(int(round(side)), 1) + 1
-        out.append(F.avg_pool2d(image[None], kernel, stride=1, padding=kernel // 2, count_include_pad=False))
-    return torch.cat(out, dim=0)
+    return box_filter(images, torch.round(sides).clamp(min=1.0))
 
 
 class TargetEraser:
