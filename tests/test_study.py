@@ -1,7 +1,8 @@
-"""The reproduction study's machinery on a tiny dataset: a run, its record, skipping, the table."""
+"""The reproduction study's machinery on a tiny dataset: a run, its record, skipping, the held-out scores, the table."""
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -9,7 +10,7 @@ import pytest
 from conftest import write_tiny_dataset
 from lib.registry import get_script
 from lib.study import reproduce
-from lib.study.reproduce import Budget, execute_run, record_path, run_study, study_table
+from lib.study.reproduce import Budget, execute_run, record_path, run_study, score_holdout, study_table
 from lib.study.studies import STUDIES, get_study
 from lib.utils.errors import ConfigError
 
@@ -46,6 +47,30 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
     assert (study_env / "results" / "main__2x32v1.md").is_file()
     assert (study_env / "results" / "main__2x32v1_val_auc.png").is_file()
     assert (study_env / "out" / "ostrack" / "seed0__2x32v1" / "checkpoints").is_dir()
+    assert "held-out AUC" in table
+    assert "No run was scored on a held-out set" in (study_env / "results" / "main__2x32v1.md").read_text()
+
+    holdout = study_env / "holdout"
+    write_tiny_dataset(holdout, {"test": 2}, num_frames=10)
+    run_study("main", [0], TINY, data, study_env / "out", holdout_root=holdout)
+    scored = json.loads(path.read_text())
+    assert {k: scored[k] for k in record} == json.loads(json.dumps(record))
+    assert scored["holdout"]["sequences"] == 2 and scored["holdout"]["root"] == "holdout"
+    assert 0.0 <= scored["holdout"]["auc"] <= 100.0
+    held_out_results = study_env / "out" / "ostrack" / "seed0__2x32v1" / "test" / "tracking_results" / "ostrack"
+    assert (held_out_results / "vit_tiny_synth_060" / "synth_ir_test").is_dir()
+    header, _, row = study_table("main", TINY).splitlines()
+    cells = dict(zip([c.strip() for c in header.split("|")], [c.strip() for c in row.split("|")]))
+    assert cells["variant"] == "OSTrack baseline" and cells["held-out AUC"] == f"{scored['holdout']['auc']:.1f}"
+    assert "`holdout` (2 sequences)" in (study_env / "results" / "main__2x32v1.md").read_text()
+    mtime = path.stat().st_mtime_ns
+    shutil.rmtree(study_env / "out" / "ostrack" / "seed0__2x32v1" / "checkpoints")
+    run_study("main", [0], TINY, data, study_env / "out", holdout_root=holdout)  # scored: no checkpoint needed
+    assert path.stat().st_mtime_ns == mtime
+    del scored["holdout"]
+    path.write_text(json.dumps(scored))
+    with pytest.raises(ConfigError, match="ostrack__seed0__2x32v1.json: the held-out set needs"):
+        score_holdout(variant, 0, TINY, holdout, study_env / "out")
 
 
 def test_every_study_variant_loads_and_unknown_studies_are_refused() -> None:

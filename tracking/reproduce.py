@@ -2,10 +2,12 @@
 
     python tracking/reproduce.py --study main|ablation|motion_baselines|erasing|params [--seeds 0,1,2]
         [--epochs 24 --samples_per_epoch 2048 --eval_every 4] [--out output/study] [--tables_only]
+        [--holdout data/synth_ir_holdout]
 
 Generates the synthetic benchmark if needed, trains every missing (variant, seed) run, chooses its epoch on the
 val split, scores the test split, writes ``docs/results/runs/<variant>__seed<k>.json`` and regenerates
-``docs/results/<study>.md`` with its plot.
+``docs/results/<study>.md`` with its plot. ``--holdout DIR`` also tracks each run's chosen checkpoint on the
+60-sequence held-out test split at DIR (generated with generator seed 1 if missing) and adds the scores to its JSON.
 """
 import argparse
 import logging
@@ -21,6 +23,8 @@ from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
 
 SPLITS = {"train": 40, "val": 8, "test": 20}
+HOLDOUT_SPLITS = {"test": 60}
+HOLDOUT_SEED = 1
 
 
 def parse_args() -> argparse.Namespace:
@@ -36,6 +40,8 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--threads", type=int, default=0, help="tracking worker processes")
     parser.add_argument("--variants", default="", help="comma-separated variant names (default: all of the study)")
     parser.add_argument("--tables_only", action="store_true", help="only regenerate the table from the records")
+    parser.add_argument("--holdout", default=None,
+                        help="held-out benchmark folder: also score every run's chosen checkpoint on its test split")
     return parser.parse_args()
 
 
@@ -53,9 +59,12 @@ def main() -> int:
         raise ConfigError("--seeds needs a seed; --epochs, --samples_per_epoch, --eval_every must be positive")
     data = Path(args.data).resolve() if args.data else env_settings().synth_ir_dir
     ensure_benchmark(data, SPLITS, "150", seed=0)
+    holdout = Path(args.holdout).resolve() if args.holdout else None
+    if holdout is not None:
+        ensure_benchmark(holdout, HOLDOUT_SPLITS, "150", seed=HOLDOUT_SEED)
     logging.getLogger("lib.study").info("study %s, seeds %s", args.study, seeds)
     tables = run_study(args.study, seeds, budget, data, Path(args.out).resolve(), args.threads,
-                       [v for v in args.variants.split(",") if v.strip()])
+                       [v for v in args.variants.split(",") if v.strip()], holdout)
     print(tables.read_text())
     return 0
 

@@ -3,7 +3,9 @@ choose the epoch on the val split, score the test split once, keep a small JSON 
 
 Each finished run writes ``docs/results/runs/<variant>__seed<k>.json`` (scores and settings; committed). A run
 whose JSON exists is skipped, so a study can be completed over several sittings, and the tables
-(``docs/results/<study>.md``) are always regenerated from those files. Variants shared by several studies (the
+(``docs/results/<study>.md``) are always regenerated from those files. With a held-out benchmark (``--holdout``,
+more test sequences from another generator seed, nothing chosen on it), the chosen checkpoint of each run is also
+tracked there once and the scores are added to its JSON under ``"holdout"``. Variants shared by several studies (the
 baseline, the full model) are trained once. Training, checkpoints and result files go to
 ``<out>/<variant>/seed<k>/`` and resume when interrupted.
 """
@@ -11,7 +13,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import statistics
 import time
 from dataclasses import asdict, dataclass
@@ -35,6 +36,7 @@ from lib.utils.io import atomic_write_json, atomic_write_text  # noqa: E402
 LOGGER = logging.getLogger("lib.study")
 RESULTS_DIR = REPO_ROOT / "docs" / "results"
 METRICS = ("auc", "p", "p_norm", "sa")
+HOLDOUT_RUN_ID = 60  # results of the held-out set go to <config>_060/ beside the val passes' <config>_<epoch>/
 
 
 @dataclass(frozen=True)
@@ -74,11 +76,16 @@ def _scores(sequences: list, results_dir: Path, name: str) -> dict[str, float]:
     return scores
 
 
+def _run(variant: Variant, seed: int, budget: Budget, out_root: Path) -> Run:
+    return Run(name=variant.name, script=variant.script, config=variant.config, seed=seed,
+               save_dir=out_root / variant.name / f"seed{seed}{budget.suffix}",
+               cfg_options=variant.cfg_options + budget.options())
+
+
 def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, out_root: Path,
                 threads: int = 0) -> dict[str, Any]:
     """Train, select the epoch on ``synth_ir_val`` by AUC, score ``synth_ir_test``; write and return the record."""
-    run = Run(name=variant.name, script=variant.script, config=variant.config, seed=seed,
-              save_dir=out_root / variant.name / f"seed{seed}{budget.suffix}", cfg_options=variant.cfg_options + budget.options())
+    run = _run(variant, seed, budget, out_root)
     started = time.perf_counter()
     train(run)
     trained = time.perf_counter()
@@ -101,11 +108,39 @@ def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, ou
     return record
 
 
+def score_holdout(variant: Variant, seed: int, budget: Budget, holdout_root: Path, out_root: Path,
+                  threads: int = 0) -> dict[str, Any]:
+    """Track the held-out ``synth_ir_test`` split under ``holdout_root`` with the run's chosen checkpoint, once, and
+    add its scores to the run's record as ``"holdout"`` (a record that has them is returned unchanged).
+
+    Raises:
+        ConfigError: the record's checkpoint is not under ``out_root`` (a clone that did not train the run).
+    """
+    path = record_path(variant, seed, budget)
+    record = json.loads(path.read_text())
+    if "holdout" in record:
+        return record
+    run = _run(variant, seed, budget, out_root)
+    checkpoint = run.checkpoint(record["chosen_epoch"])
+    if not checkpoint.is_file():
+        raise ConfigError(f"{path}: the held-out set needs the run's checkpoint {checkpoint}, which is missing "
+                          "(delete the record to train the run again)")
+    started = time.perf_counter()
+    sequences = load_split("synth_ir_test", holdout_root)
+    results = track(run, "synth_ir_test", sequences, record["chosen_epoch"], threads=threads, run_id=HOLDOUT_RUN_ID)
+    record["holdout"] = {**_scores(sequences, results, variant.name), "sequences": len(sequences),
+                         "root": holdout_root.name, "wall_time_s": round(time.perf_counter() - started, 1)}
+    atomic_write_json(path, record, indent=1)
+    LOGGER.info("%s seed %d: held-out AUC %.1f", variant.name, seed, record["holdout"]["auc"])
+    return record
+
+
 def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out_root: Path,
-              threads: int = 0, only: Sequence[str] = ()) -> Path:
+              threads: int = 0, only: Sequence[str] = (), holdout_root: Path | None = None) -> Path:
     """Execute every missing run of ``study`` (a run whose JSON exists is skipped), seed by seed so that an
     interrupted study holds complete seeds, then rebuild its table and return its path. ``only`` restricts it to
-    those variant names."""
+    those variant names; with ``holdout_root`` every run is also scored on that held-out benchmark
+    (:func:`score_holdout`)."""
     variants = get_study(study)
     unknown = sorted(set(only) - {v.name for v in variants})
     if unknown:
@@ -116,10 +151,12 @@ def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out
                 continue
             if record_path(variant, seed, budget).is_file():
                 LOGGER.info("%s seed %d: record found, skipped", variant.name, seed)
-                continue
-            LOGGER.info("%s seed %d: training %s/%s %s", variant.name, seed, variant.script, variant.config,
-                        " ".join(variant.cfg_options))
-            execute_run(variant, seed, budget, data_root, out_root, threads)
+            else:
+                LOGGER.info("%s seed %d: training %s/%s %s", variant.name, seed, variant.script, variant.config,
+                            " ".join(variant.cfg_options))
+                execute_run(variant, seed, budget, data_root, out_root, threads)
+            if holdout_root is not None:
+                score_holdout(variant, seed, budget, holdout_root, out_root, threads)
     return write_tables(study, budget)
 
 
@@ -143,6 +180,15 @@ def _mean_std(values: list[float]) -> str:
     return f"{statistics.mean(values):.1f} ± {statistics.stdev(values):.1f}"
 
 
+def _delta(records: list[dict[str, Any]], ref_records: list[dict[str, Any]], split: str, is_reference: bool) -> str:
+    """Mean AUC of ``records`` minus that of ``ref_records`` on ``split`` (``test`` or ``holdout``)."""
+    aucs = [r[split]["auc"] for r in records if split in r]
+    ref = [r[split]["auc"] for r in ref_records if split in r]
+    if is_reference or not aucs or not ref:
+        return "-"
+    return f"{statistics.mean(aucs) - statistics.mean(ref):+.1f}"
+
+
 def _reference(study: str) -> Variant:
     variants = get_study(study)
     return variants[0] if variants[0].name == "ostrack" else variants[-1]
@@ -150,24 +196,25 @@ def _reference(study: str) -> Variant:
 
 def study_table(study: str, budget: Budget = Budget()) -> str:
     """Markdown table: per variant the test scores (mean ± std over seeds), ΔAUC to the reference row, the
-    seeds, the chosen epochs and the paper's numbers."""
+    held-out AUC and its ΔAUC (over the seeds scored there), the seeds, the chosen epochs and the paper's numbers."""
     reference = _reference(study)
-    ref_auc = [r["test"]["auc"] for r in load_records(reference, budget)]
+    ref_records = load_records(reference, budget)
     rows = []
     for variant in get_study(study):
         records = load_records(variant, budget)
         cells = [variant.label]
         for key in METRICS:
             cells.append(_mean_std([r["test"][key] for r in records]))
-        aucs = [r["test"]["auc"] for r in records]
-        delta = statistics.mean(aucs) - statistics.mean(ref_auc) if aucs and ref_auc else math.nan
-        cells.append("-" if variant is reference or math.isnan(delta) else f"{delta:+.1f}")
+        cells.append(_delta(records, ref_records, "test", variant is reference))
+        held_out = [r for r in records if "holdout" in r]
+        cells.append(_mean_std([r["holdout"]["auc"] for r in held_out]))
+        cells.append(_delta(held_out, ref_records, "holdout", variant is reference))
         cells.append(",".join(str(r["seed"]) for r in records) or "-")
         cells.append(",".join(str(r["chosen_epoch"]) for r in records) or "-")
         cells.append(" / ".join(f"{v:.1f}" for v in variant.paper) if variant.paper else "-")
         rows.append(cells)
-    header = ["variant", "AUC", "P", "P_norm", "SA", f"ΔAUC vs {reference.label}", "seeds", "epochs",
-              "paper AUC / P / P_norm / SA"]
+    header = ["variant", "AUC", "P", "P_norm", "SA", f"ΔAUC vs {reference.label}", "held-out AUC",
+              "held-out ΔAUC", "seeds", "epochs", "paper AUC / P / P_norm / SA"]
     return markdown_table(header, rows)
 
 
@@ -188,18 +235,28 @@ def val_curve_figure(study: str, budget: Budget = Budget()) -> Figure:
     return fig
 
 
+def _holdout_note(records: list[dict[str, Any]]) -> str:
+    sets = sorted({(r["holdout"]["root"], r["holdout"]["sequences"]) for r in records if "holdout" in r})
+    if not sets:
+        return "No run was scored on a held-out set (`--holdout`)."
+    described = ", ".join(f"`{root}` ({count} sequences)" for root, count in sets)
+    return f"Held-out: the chosen checkpoint tracked once on the test split of {described}; nothing chosen on it."
+
+
 def write_tables(study: str, budget: Budget = Budget()) -> Path:
     """Write ``docs/results/<study><suffix>.md`` and ``..._val_auc.png`` from the run records of ``budget``."""
     records = [r for v in get_study(study) for r in load_records(v, budget)]
     name = f"{study}{budget.suffix}"
     budgets = sorted({tuple(sorted(r["budget"].items())) for r in records})
-    wall = sum(r["wall_time_s"]["train"] + r["wall_time_s"]["evaluate"] for r in records)
+    wall = sum(r["wall_time_s"]["train"] + r["wall_time_s"]["evaluate"] + r.get("holdout", {}).get("wall_time_s", 0.0)
+               for r in records)
     command = f"python tracking/reproduce.py --study {study}" + (
         "" if not budget.suffix else f" --epochs {budget.epochs} --samples_per_epoch {budget.samples_per_epoch} "
                                      f"--eval_every {budget.eval_every}")
     lines = [f"# Study `{study}` (generated by `{command}`)", "",
              "Synthetic benchmark `data/synth_ir` (seed 0, train 40 / val 8 / test 20 sequences of 150 frames); "
-             "epoch chosen by val AUC, test split scored once. Scores in percent, mean ± std over seeds.", "",
+             "epoch chosen by val AUC, test split scored once. Scores in percent, mean ± std over seeds. "
+             f"{_holdout_note(records)}", "",
              study_table(study, budget), "",
              f"Budgets: {[dict(b) for b in budgets]}; {len(records)} runs, {wall / 60:.0f} min of wall time "
              "(training and evaluation) on the machine that ran them.", "",
