@@ -1,6 +1,7 @@
 """The reproduction study's machinery on a tiny dataset: a run, its record, skipping, the held-out scores, the table."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -82,3 +83,31 @@ def test_every_study_variant_loads_and_unknown_studies_are_refused() -> None:
     assert {"gamma_0.8", "gamma_1.2", "alpha_0.3", "alpha_0.7", "beta_0.3", "beta_0.7", "m_0.08", "m_0.16"} <= params
     with pytest.raises(ConfigError, match="--study"):
         get_study("everything")
+
+
+def _write_record(variant, seed: int, test_auc: float, holdout_auc: float | None) -> None:
+    scores = {"auc": test_auc, "p": 0.0, "p_norm": 0.0, "sa": 0.0, "fps": 1.0}
+    record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(Budget()),
+              "cfg_options": [], "val_auc": {"12": 50.0}, "chosen_epoch": 12, "test": scores,
+              "sequences": {"val": 8, "test": 20}, "wall_time_s": {"train": 1.0, "evaluate": 1.0}}
+    if holdout_auc is not None:
+        record["holdout"] = {**scores, "auc": holdout_auc, "sequences": 60, "root": "synth_ir_holdout",
+                             "wall_time_s": 1.0}
+    path = record_path(variant, seed)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(record))
+
+
+def test_table_deltas_pair_each_row_with_the_reference_runs_of_the_same_seeds(study_env: Path) -> None:
+    baseline, *_, full = get_study("ablation")
+    for seed, test_auc, holdout_auc in ((0, 60.0, 50.0), (1, 70.0, 54.0), (2, 90.0, None)):
+        _write_record(baseline, seed, test_auc, holdout_auc)
+    _write_record(full, 1, 75.0, 57.0)  # one seed: compared with the baseline's seed 1, not with its mean
+    header, _, *rows = study_table("ablation").splitlines()
+    names = [c.strip() for c in header.split("|")]
+    table = {cells["variant"]: cells for cells in
+             (dict(zip(names, [c.strip() for c in row.split("|")])) for row in rows)}
+    delta = next(name for name in names if name.startswith("ΔAUC vs"))
+    assert table["CMRTrack"][delta] == "+5.0" and table["CMRTrack"]["held-out ΔAUC"] == "+3.0"
+    assert table["OSTrack baseline"]["AUC"] == "73.3 ± 15.3" and table["OSTrack baseline"]["held-out AUC"] == "52.0 ± 2.8"
+    assert table["OSTrack baseline"][delta] == "-" and table["w/o score fusion"]["AUC"] == "-"

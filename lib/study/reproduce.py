@@ -181,12 +181,13 @@ def _mean_std(values: list[float]) -> str:
 
 
 def _delta(records: list[dict[str, Any]], ref_records: list[dict[str, Any]], split: str, is_reference: bool) -> str:
-    """Mean AUC of ``records`` minus that of ``ref_records`` on ``split`` (``test`` or ``holdout``)."""
-    aucs = [r[split]["auc"] for r in records if split in r]
-    ref = [r[split]["auc"] for r in ref_records if split in r]
-    if is_reference or not aucs or not ref:
+    """Mean over the seeds that both have of (AUC of ``records`` - AUC of ``ref_records``) on ``split`` (``test``
+    or ``holdout``): a one-seed row is compared with the reference's run of the same seed."""
+    ref = {r["seed"]: r[split]["auc"] for r in ref_records if split in r}
+    gaps = [r[split]["auc"] - ref[r["seed"]] for r in records if split in r and r["seed"] in ref]
+    if is_reference or not gaps:
         return "-"
-    return f"{statistics.mean(aucs) - statistics.mean(ref):+.1f}"
+    return f"{statistics.mean(gaps):+.1f}"
 
 
 def _reference(study: str) -> Variant:
@@ -195,8 +196,8 @@ def _reference(study: str) -> Variant:
 
 
 def study_table(study: str, budget: Budget = Budget()) -> str:
-    """Markdown table: per variant the test scores (mean ± std over seeds), ΔAUC to the reference row, the
-    held-out AUC and its ΔAUC (over the seeds scored there), the seeds, the chosen epochs and the paper's numbers."""
+    """Markdown table: per variant the test scores (mean ± std over seeds), ΔAUC to the reference row (same
+    seeds), the held-out AUC and its ΔAUC, the seeds, the chosen epochs and the paper's numbers."""
     reference = _reference(study)
     ref_records = load_records(reference, budget)
     rows = []
@@ -213,7 +214,7 @@ def study_table(study: str, budget: Budget = Budget()) -> str:
         cells.append(",".join(str(r["chosen_epoch"]) for r in records) or "-")
         cells.append(" / ".join(f"{v:.1f}" for v in variant.paper) if variant.paper else "-")
         rows.append(cells)
-    header = ["variant", "AUC", "P", "P_norm", "SA", f"ΔAUC vs {reference.label}", "held-out AUC",
+    header = ["variant", "AUC", "P", "P_norm", "SA", f"ΔAUC vs {reference.label} (same seeds)", "held-out AUC",
               "held-out ΔAUC", "seeds", "epochs", "paper AUC / P / P_norm / SA"]
     return markdown_table(header, rows)
 
