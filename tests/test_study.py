@@ -4,14 +4,17 @@ from __future__ import annotations
 import dataclasses
 import json
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 from conftest import write_tiny_dataset
-from lib.registry import get_script
+from lib.registry import REPO_ROOT, get_script
 from lib.study import reproduce
-from lib.study.reproduce import Budget, execute_run, record_path, run_study, score_holdout, study_table
+from lib.study.reproduce import (Budget, execute_run, record_path, run_study, score_holdout, seed_agreement,
+                                  study_table)
 from lib.study.studies import STUDIES, get_study
 from lib.utils.errors import ConfigError
 
@@ -111,3 +114,24 @@ def test_table_deltas_pair_each_row_with_the_reference_runs_of_the_same_seeds(st
     assert table["CMRTrack"][delta] == "+5.0" and table["CMRTrack"]["held-out ΔAUC"] == "+3.0"
     assert table["OSTrack baseline"]["AUC"] == "73.3 ± 15.3" and table["OSTrack baseline"]["held-out AUC"] == "52.0 ± 2.8"
     assert table["OSTrack baseline"][delta] == "-" and table["w/o score fusion"]["AUC"] == "-"
+
+
+def test_seed_agreement_correlates_test_and_held_out_auc_over_the_runs_of_one_seed(study_env: Path) -> None:
+    baseline, no_cf, no_tm, *_ = get_study("ablation")
+    for variant, test_auc, holdout_auc in ((baseline, 60.0, 50.0), (no_cf, 70.0, 52.0), (no_tm, 80.0, 58.0)):
+        _write_record(variant, 0, test_auc, holdout_auc)
+    _write_record(no_tm, 1, 10.0, 90.0)  # another seed: not counted
+    text = seed_agreement(0)
+    assert "| w/o token modulation" in text and "90.0" not in text
+    assert "3 runs of seed 0: Pearson r(test AUC, held-out AUC) = 0.96" in text
+    assert "the 2 runs other than OSTrack baseline: 55.0 ± 4.2 (range 52.0 to 58.0)" in text
+    with pytest.raises(ConfigError, match="seed 1: 1 runs scored on the held-out set"):
+        seed_agreement(1)
+
+
+def test_study_agreement_command_fails_with_one_line_for_a_seed_without_held_out_runs() -> None:
+    done = subprocess.run([sys.executable, str(REPO_ROOT / "tracking" / "study_agreement.py"), "--seed", "987"],
+                          capture_output=True, text=True, check=False)
+    assert done.returncode != 0 and done.stdout == ""
+    assert done.stderr.strip().splitlines()[-1].endswith("seed 987: 0 runs scored on the held-out set, at least 3 "
+                                                         "needed (run a study with --holdout)")

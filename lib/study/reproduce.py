@@ -27,7 +27,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from lib.registry import REPO_ROOT  # noqa: E402
 from lib.study.pipeline import Run, load_split, track, train  # noqa: E402
-from lib.study.studies import Variant, get_study  # noqa: E402
+from lib.study.studies import STUDIES, BASELINE, Variant, get_study  # noqa: E402
 from lib.test.analysis.plots import save_figure  # noqa: E402
 from lib.test.analysis.report import evaluate_trackers, markdown_table  # noqa: E402
 from lib.utils.errors import ConfigError  # noqa: E402
@@ -266,3 +266,24 @@ def write_tables(study: str, budget: Budget = Budget()) -> Path:
     atomic_write_text(path, "\n".join(lines))
     save_figure(val_curve_figure(study, budget), RESULTS_DIR / f"{name}_val_auc.png")
     return path
+
+
+def seed_agreement(seed: int, budget: Budget = Budget()) -> str:
+    """Markdown: for every variant of every study whose run of ``seed`` was scored on both the test split and the
+    held-out set, the two AUCs; then their Pearson correlation over those runs and the held-out band of the
+    variants other than the baseline (mean ± std, range). Tells whether one seed's ranking on the test split
+    carries over to fresh sequences."""
+    variants = {v.name: v for study in STUDIES.values() for v in study}
+    runs = [(variant, record) for variant in variants.values() for record in load_records(variant, budget)
+            if record["seed"] == seed and "holdout" in record]
+    if len(runs) < 3:
+        raise ConfigError(f"seed {seed}: {len(runs)} runs scored on the held-out set, at least 3 needed "
+                          "(run a study with --holdout)")
+    test = [r["test"]["auc"] for _, r in runs]
+    held_out = [r["holdout"]["auc"] for _, r in runs]
+    table = markdown_table(["variant", "test AUC", "held-out AUC"],
+                           [[v.label, f"{t:.1f}", f"{h:.1f}"] for (v, _), t, h in zip(runs, test, held_out)])
+    band = [h for (v, _), h in zip(runs, held_out) if v.name != BASELINE.name]
+    return "\n".join([table, "", f"{len(runs)} runs of seed {seed}: Pearson r(test AUC, held-out AUC) = "
+                       f"{statistics.correlation(test, held_out):.2f}; held-out AUC of the {len(band)} runs other "
+                       f"than {BASELINE.label}: {_mean_std(band)} (range {min(band):.1f} to {max(band):.1f})."])
