@@ -112,7 +112,8 @@ def test_table_deltas_pair_each_row_with_the_reference_runs_of_the_same_seeds(st
              (dict(zip(names, [c.strip() for c in row.split("|")])) for row in rows)}
     delta = next(name for name in names if name.startswith("ΔAUC vs"))
     assert table["CMRTrack"][delta] == "+5.0" and table["CMRTrack"]["held-out ΔAUC"] == "+3.0"
-    assert table["OSTrack baseline"]["AUC"] == "73.3 ± 15.3" and table["OSTrack baseline"]["held-out AUC"] == "52.0 ± 2.8"
+    assert table["OSTrack baseline"]["AUC"] == "73.3 ± 15.3"
+    assert table["OSTrack baseline"]["held-out AUC"] == "52.0 ± 2.8"
     assert table["OSTrack baseline"][delta] == "-" and table["w/o score fusion"]["AUC"] == "-"
 
 
