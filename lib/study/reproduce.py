@@ -207,9 +207,8 @@ def study_table(study: str, budget: Budget = Budget()) -> str:
         for key in METRICS:
             cells.append(_mean_std([r["test"][key] for r in records]))
         cells.append(_delta(records, ref_records, "test", variant is reference))
-        held_out = [r for r in records if "holdout" in r]
-        cells.append(_mean_std([r["holdout"]["auc"] for r in held_out]))
-        cells.append(_delta(held_out, ref_records, "holdout", variant is reference))
+        cells.append(_mean_std([r["holdout"]["auc"] for r in records if "holdout" in r]))
+        cells.append(_delta(records, ref_records, "holdout", variant is reference))
         cells.append(",".join(str(r["seed"]) for r in records) or "-")
         cells.append(",".join(str(r["chosen_epoch"]) for r in records) or "-")
         cells.append(" / ".join(f"{v:.1f}" for v in variant.paper) if variant.paper else "-")
