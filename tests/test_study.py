@@ -13,8 +13,8 @@ import pytest
 from conftest import write_tiny_dataset
 from lib.registry import REPO_ROOT, get_script
 from lib.study import reproduce
-from lib.study.reproduce import (Budget, execute_run, record_path, run_study, score_holdout, seed_agreement,
-                                  study_table)
+from lib.study.reproduce import (DECODING_RULES, Budget, execute_run, record_path, rules_table, run_study,
+                                  score_holdout, score_rule, seed_agreement, study_table)
 from lib.study.studies import STUDIES, get_study
 from lib.utils.errors import ConfigError
 
@@ -88,14 +88,19 @@ def test_every_study_variant_loads_and_unknown_studies_are_refused() -> None:
         get_study("everything")
 
 
-def _write_record(variant, seed: int, test_auc: float, holdout_auc: float | None) -> None:
+def _write_record(variant, seed: int, test_auc: float, holdout_auc: float | None, val_auc: float = 50.0,
+                  rules: dict[str, dict[str, float]] | None = None) -> None:
+    """A finished run's record; ``rules`` maps a rule name to its AUC per split."""
     scores = {"auc": test_auc, "p": 0.0, "p_norm": 0.0, "sa": 0.0, "fps": 1.0}
     record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(Budget()),
-              "cfg_options": [], "val_auc": {"12": 50.0}, "chosen_epoch": 12, "test": scores,
+              "cfg_options": [], "val_auc": {"10": 99.0, "12": val_auc}, "chosen_epoch": 12, "test": scores,
               "sequences": {"val": 8, "test": 20}, "wall_time_s": {"train": 1.0, "evaluate": 1.0}}
     if holdout_auc is not None:
         record["holdout"] = {**scores, "auc": holdout_auc, "sequences": 60, "root": "synth_ir_holdout",
                              "wall_time_s": 1.0}
+    if rules:
+        record["rules"] = {name: {"options": [], **{split: {**scores, "auc": auc} for split, auc in aucs.items()}}
+                           for name, aucs in rules.items()}
     path = record_path(variant, seed)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record))
@@ -115,6 +120,81 @@ def test_table_deltas_pair_each_row_with_the_reference_runs_of_the_same_seeds(st
     assert table["OSTrack baseline"]["AUC"] == "73.3 ± 15.3"
     assert table["OSTrack baseline"]["held-out AUC"] == "52.0 ± 2.8"
     assert table["OSTrack baseline"][delta] == "-" and table["w/o score fusion"]["AUC"] == "-"
+
+
+def test_rules_table_marks_the_rule_with_the_best_mean_val_auc_over_all_seeds(study_env: Path) -> None:
+    baseline, no_cf, *_, full = get_study("ablation")
+    assert rules_table("ablation") is None
+    _write_record(baseline, 0, 60.0, 50.0, rules={"no_window": {"val": 55.0, "test": 62.0, "holdout": 49.0}})
+    _write_record(baseline, 1, 70.0, 54.0, rules={"no_window": {"val": 47.0, "test": 71.0}})
+    _write_record(full, 0, 65.0, None, rules={"no_window": {"val": 80.0},  # seed 1 missing: cannot be chosen
+                                              "window_on_appearance": {"val": 49.0}})
+    _write_record(full, 1, 66.0, None, rules={"window_on_appearance": {"val": 51.0}})  # ties the default
+    _write_record(no_cf, 0, 64.0, None)  # no rule scored: not in the table
+    header, _, *rows = rules_table("ablation").splitlines()
+    names = [c.strip() for c in header.split("|")]
+    table = {(cells["variant"], cells["decoding"]): cells for cells in
+             (dict(zip(names, [c.strip() for c in row.split("|")])) for row in rows)}
+    default = "Hann window on the decoded map (default)"
+    unwindowed = DECODING_RULES["no_window"].label
+    appearance = DECODING_RULES["window_on_appearance"].label
+    assert sorted(table) == sorted([("OSTrack baseline", default), ("OSTrack baseline", unwindowed),
+                                    ("CMRTrack", default), ("CMRTrack", unwindowed), ("CMRTrack", appearance)])
+    ostrack_default, ostrack_unwindowed = table["OSTrack baseline", default], table["OSTrack baseline", unwindowed]
+    assert ostrack_default["val AUC (per seed; mean)"] == "50.0, 50.0; 50.0"  # the chosen epoch's val pass
+    assert ostrack_default["test AUC (per seed; mean)"] == "60.0, 70.0; 65.0"
+    assert ostrack_unwindowed["val AUC (per seed; mean)"] == "55.0, 47.0; 51.0"
+    assert ostrack_unwindowed["held-out AUC (per seed; mean)"] == "49.0"
+    assert ostrack_unwindowed["chosen on val"] == "yes" and ostrack_default["chosen on val"] == ""
+    assert table["CMRTrack", unwindowed]["val AUC (per seed; mean)"] == "80.0"
+    assert [table["CMRTrack", rule]["chosen on val"] for rule in (default, unwindowed, appearance)] == ["yes", "", ""]
+    assert table["CMRTrack", default]["held-out AUC (per seed; mean)"] == "-"
+
+
+def test_a_decoding_rule_tracks_the_chosen_checkpoint_once_per_split(study_env: Path,
+                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    baseline = STUDIES["main"][0]
+    variant = type(baseline)(**{**baseline.__dict__, "cfg_options": TINY_OPTIONS})
+    monkeypatch.setitem(STUDIES, "main", (variant,))
+    data, out, holdout = study_env / "data" / "synth_ir", study_env / "out", study_env / "holdout"
+    write_tiny_dataset(holdout, {"test": 2}, num_frames=10)
+    record = execute_run(variant, 0, TINY, data, out)
+    tracked = []
+    real_track = reproduce.track
+
+    def spy(run, dataset, sequences, epoch, **kwargs):
+        tracked.append((dataset, len(sequences), epoch, kwargs["run_id"], run.cfg_options[-1]))
+        return real_track(run, dataset, sequences, epoch, **kwargs)
+
+    monkeypatch.setattr(reproduce, "track", spy)
+    rules = [DECODING_RULES["no_window"], DECODING_RULES["window_on_appearance"]]  # the second is cmrtrack's only
+    run_study("main", [0], TINY, data, out, holdout_root=holdout, rules=rules)
+    epoch = record["chosen_epoch"]
+    assert tracked == [("synth_ir_test", 2, epoch, 60, "TRAIN.VAL_EPOCH_INTERVAL=1"),
+                       ("synth_ir_val", 1, epoch, 70, "TEST.WINDOW=False"),
+                       ("synth_ir_test", 1, epoch, 70, "TEST.WINDOW=False"),
+                       ("synth_ir_test", 2, epoch, 71, "TEST.WINDOW=False")]
+    path = record_path(variant, 0, TINY)
+    scored = json.loads(path.read_text())
+    assert set(scored["rules"]) == {"no_window"} and scored["rules"]["no_window"]["options"] == ["TEST.WINDOW=False"]
+    assert [scored["rules"]["no_window"][split]["sequences"] for split in ("val", "test", "holdout")] == [1, 1, 2]
+    results = out / "ostrack" / "seed0__2x32v1" / "test" / "tracking_results" / "ostrack"
+    assert (results / "vit_tiny_synth_070" / "synth_ir_val").is_dir()
+    assert (results / "vit_tiny_synth_071" / "synth_ir_test").is_dir()
+    text = (study_env / "results" / "main__2x32v1.md").read_text()
+    assert "## Decoding rules" in text and "| OSTrack baseline | no Hann window" in text
+    mtime = path.stat().st_mtime_ns
+    tracked.clear()
+    run_study("main", [0], TINY, data, out, holdout_root=holdout, rules=rules)
+    assert tracked == [] and path.stat().st_mtime_ns == mtime
+    with pytest.raises(ConfigError, match="'window_on_appearance' applies to cmrtrack, not ostrack"):
+        score_rule(variant, 0, TINY, rules[1], data, out)
+    shutil.rmtree(out / "ostrack" / "seed0__2x32v1" / "checkpoints")
+    del scored["rules"]["no_window"]["holdout"]
+    path.write_text(json.dumps(scored))
+    score_rule(variant, 0, TINY, rules[0], data, out)  # no held-out set asked for: nothing missing, no checkpoint
+    with pytest.raises(ConfigError, match="ostrack__seed0__2x32v1.json: decoding rule 'no_window' needs"):
+        score_rule(variant, 0, TINY, rules[0], data, out, holdout_root=holdout)
 
 
 def test_seed_agreement_correlates_test_and_held_out_auc_over_the_runs_of_one_seed(study_env: Path) -> None:

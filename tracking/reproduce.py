@@ -2,12 +2,14 @@
 
     python tracking/reproduce.py --study main|ablation|motion_baselines|erasing|params [--seeds 0,1,2]
         [--epochs 24 --samples_per_epoch 2048 --eval_every 4] [--out output/study] [--tables_only]
-        [--holdout data/synth_ir_holdout]
+        [--holdout data/synth_ir_holdout] [--rules no_window,window_on_appearance]
 
 Generates the synthetic benchmark if needed, trains every missing (variant, seed) run, chooses its epoch on the
 val split, scores the test split, writes ``docs/results/runs/<variant>__seed<k>.json`` and regenerates
 ``docs/results/<study>.md`` with its plot. ``--holdout DIR`` also tracks each run's chosen checkpoint on the
 60-sequence held-out test split at DIR (generated with generator seed 1 if missing) and adds the scores to its JSON.
+``--rules`` tracks each run's chosen checkpoint once more with each named test-time decoding rule (on val, test and,
+with ``--holdout``, the held-out set) and adds a table of them, marking the rule the val split chooses.
 """
 import argparse
 import logging
@@ -17,7 +19,7 @@ import _init_paths  # noqa: F401
 
 from lib.registry import REPO_ROOT
 from lib.study.pipeline import ensure_benchmark
-from lib.study.reproduce import Budget, run_study, write_tables
+from lib.study.reproduce import DECODING_RULES, Budget, run_study, write_tables
 from lib.study.studies import STUDIES
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
@@ -42,6 +44,8 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--tables_only", action="store_true", help="only regenerate the table from the records")
     parser.add_argument("--holdout", default=None,
                         help="held-out benchmark folder: also score every run's chosen checkpoint on its test split")
+    parser.add_argument("--rules", default="",
+                        help=f"comma-separated test-time decoding rules to score: {', '.join(DECODING_RULES)}")
     return parser.parse_args()
 
 
@@ -57,6 +61,10 @@ def main() -> int:
         raise ConfigError(f"--seeds: expected comma-separated integers, got {args.seeds!r}") from err
     if not seeds or args.epochs < 1 or args.samples_per_epoch < 1 or args.eval_every < 1:
         raise ConfigError("--seeds needs a seed; --epochs, --samples_per_epoch, --eval_every must be positive")
+    rule_names = [name.strip() for name in args.rules.split(",") if name.strip()]
+    unknown = sorted(set(rule_names) - set(DECODING_RULES))
+    if unknown:
+        raise ConfigError(f"--rules: unknown rule {', '.join(unknown)} (known: {', '.join(DECODING_RULES)})")
     data = Path(args.data).resolve() if args.data else env_settings().synth_ir_dir
     ensure_benchmark(data, SPLITS, "150", seed=0)
     holdout = Path(args.holdout).resolve() if args.holdout else None
@@ -64,7 +72,8 @@ def main() -> int:
         ensure_benchmark(holdout, HOLDOUT_SPLITS, "150", seed=HOLDOUT_SEED)
     logging.getLogger("lib.study").info("study %s, seeds %s", args.study, seeds)
     tables = run_study(args.study, seeds, budget, data, Path(args.out).resolve(), args.threads,
-                       [v for v in args.variants.split(",") if v.strip()], holdout)
+                       [v for v in args.variants.split(",") if v.strip()], holdout,
+                       [DECODING_RULES[name] for name in rule_names])
     print(tables.read_text())
     return 0
 

@@ -5,9 +5,11 @@ Each finished run writes ``docs/results/runs/<variant>__seed<k>.json`` (scores a
 whose JSON exists is skipped, so a study can be completed over several sittings, and the tables
 (``docs/results/<study>.md``) are always regenerated from those files. With a held-out benchmark (``--holdout``,
 more test sequences from another generator seed, nothing chosen on it), the chosen checkpoint of each run is also
-tracked there once and the scores are added to its JSON under ``"holdout"``. Variants shared by several studies (the
-baseline, the full model) are trained once. Training, checkpoints and result files go to
-``<out>/<variant>/seed<k>/`` and resume when interrupted.
+tracked there once and the scores are added to its JSON under ``"holdout"``. Test-time decoding rules
+(:data:`DECODING_RULES`, ``--rules``) are a model choice too: each run's chosen checkpoint is tracked with each rule on
+val, test and the held-out set, the scores go under ``"rules"``, and a second table marks the rule that the val split
+picks for each variant. Variants shared by several studies (the baseline, the full model) are trained once.
+Training, checkpoints and result files go to ``<out>/<variant>/seed<k>/`` and resume when interrupted.
 """
 from __future__ import annotations
 
@@ -15,7 +17,7 @@ import json
 import logging
 import statistics
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -37,6 +39,27 @@ LOGGER = logging.getLogger("lib.study")
 RESULTS_DIR = REPO_ROOT / "docs" / "results"
 METRICS = ("auc", "p", "p_norm", "sa")
 HOLDOUT_RUN_ID = 60  # results of the held-out set go to <config>_060/ beside the val passes' <config>_<epoch>/
+
+
+@dataclass(frozen=True)
+class DecodingRule:
+    """A test-time decoding rule, tried on val as a model choice: ``options`` override TEST.* keys of the trackers
+    of ``scripts``. Its val and test results go to ``<config>_<run_id>/``, its held-out results to
+    ``<config>_<run_id + 1>/``."""
+
+    name: str
+    label: str
+    options: tuple[str, ...]
+    scripts: tuple[str, ...]
+    run_id: int
+
+
+DECODING_RULES = {rule.name: rule for rule in (
+    DecodingRule("no_window", "no Hann window", ("TEST.WINDOW=False",), ("ostrack", "cmrtrack"), 70),
+    DecodingRule("window_on_appearance", "window on S_t only, motion correction unwindowed",
+                 ("TEST.WINDOW_ON=appearance",), ("cmrtrack",), 72),
+)}
+DEFAULT_RULE_LABEL = "Hann window on the decoded map (default)"
 
 
 @dataclass(frozen=True)
@@ -82,6 +105,13 @@ def _run(variant: Variant, seed: int, budget: Budget, out_root: Path) -> Run:
                cfg_options=variant.cfg_options + budget.options())
 
 
+def _require_checkpoint(run: Run, record: dict[str, Any], path: Path, purpose: str) -> None:
+    checkpoint = run.checkpoint(record["chosen_epoch"])
+    if not checkpoint.is_file():
+        raise ConfigError(f"{path}: {purpose} needs the run's checkpoint {checkpoint}, which is missing "
+                          "(delete the record to train the run again)")
+
+
 def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, out_root: Path,
                 threads: int = 0) -> dict[str, Any]:
     """Train, select the epoch on ``synth_ir_val`` by AUC, score ``synth_ir_test``; write and return the record."""
@@ -121,10 +151,7 @@ def score_holdout(variant: Variant, seed: int, budget: Budget, holdout_root: Pat
     if "holdout" in record:
         return record
     run = _run(variant, seed, budget, out_root)
-    checkpoint = run.checkpoint(record["chosen_epoch"])
-    if not checkpoint.is_file():
-        raise ConfigError(f"{path}: the held-out set needs the run's checkpoint {checkpoint}, which is missing "
-                          "(delete the record to train the run again)")
+    _require_checkpoint(run, record, path, "the held-out set")
     started = time.perf_counter()
     sequences = load_split("synth_ir_test", holdout_root)
     results = track(run, "synth_ir_test", sequences, record["chosen_epoch"], threads=threads, run_id=HOLDOUT_RUN_ID)
@@ -135,12 +162,49 @@ def score_holdout(variant: Variant, seed: int, budget: Budget, holdout_root: Pat
     return record
 
 
+def score_rule(variant: Variant, seed: int, budget: Budget, rule: DecodingRule, data_root: Path, out_root: Path,
+               holdout_root: Path | None = None, threads: int = 0) -> dict[str, Any]:
+    """Track the run's chosen checkpoint with ``rule`` on ``synth_ir_val`` and ``synth_ir_test`` under
+    ``data_root`` (and the held-out ``synth_ir_test`` under ``holdout_root``), each split once, and add the scores
+    to the run's record as ``record["rules"][rule.name][split]``; splits already scored are kept as they are.
+
+    Raises:
+        ConfigError: ``rule`` does not apply to the variant's tracker, or a split is missing and the record's
+            checkpoint is not under ``out_root``.
+    """
+    if variant.script not in rule.scripts:
+        raise ConfigError(f"decoding rule {rule.name!r} applies to {', '.join(rule.scripts)}, not {variant.script}")
+    path = record_path(variant, seed, budget)
+    record = json.loads(path.read_text())
+    scored = dict(record.get("rules", {}).get(rule.name, {}))
+    splits = [("val", "synth_ir_val", data_root, rule.run_id), ("test", "synth_ir_test", data_root, rule.run_id)]
+    if holdout_root is not None:
+        splits.append(("holdout", "synth_ir_test", holdout_root, rule.run_id + 1))
+    missing = [split for split in splits if split[0] not in scored]
+    if not missing:
+        return record
+    base = _run(variant, seed, budget, out_root)
+    _require_checkpoint(base, record, path, f"decoding rule {rule.name!r}")
+    run = replace(base, cfg_options=base.cfg_options + rule.options)
+    for split, dataset, root, run_id in missing:
+        sequences = load_split(dataset, root)
+        results = track(run, dataset, sequences, record["chosen_epoch"], threads=threads, run_id=run_id)
+        scored[split] = {**_scores(sequences, results, variant.name), "sequences": len(sequences),
+                         "root": root.name}
+        LOGGER.info("%s seed %d, %s: %s AUC %.1f", variant.name, seed, rule.name, split, scored[split]["auc"])
+    record.setdefault("rules", {})[rule.name] = {"options": list(rule.options), **scored}
+    atomic_write_json(path, record, indent=1)
+    return record
+
+
 def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out_root: Path,
-              threads: int = 0, only: Sequence[str] = (), holdout_root: Path | None = None) -> Path:
+              threads: int = 0, only: Sequence[str] = (), holdout_root: Path | None = None,
+              rules: Sequence[DecodingRule] = ()) -> Path:
     """Execute every missing run of ``study`` (a run whose JSON exists is skipped), seed by seed so that an
     interrupted study holds complete seeds, then rebuild its table and return its path. ``only`` restricts it to
     those variant names; with ``holdout_root`` every run is also scored on that held-out benchmark
-    (:func:`score_holdout`)."""
+    (:func:`score_holdout`); every rule of ``rules`` that applies to a run's tracker is scored too
+    (:func:`score_rule`)."""
     variants = get_study(study)
     unknown = sorted(set(only) - {v.name for v in variants})
     if unknown:
@@ -157,6 +221,9 @@ def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out
                 execute_run(variant, seed, budget, data_root, out_root, threads)
             if holdout_root is not None:
                 score_holdout(variant, seed, budget, holdout_root, out_root, threads)
+            for rule in rules:
+                if variant.script in rule.scripts:
+                    score_rule(variant, seed, budget, rule, data_root, out_root, holdout_root, threads)
     return write_tables(study, budget)
 
 
@@ -218,6 +285,56 @@ def study_table(study: str, budget: Budget = Budget()) -> str:
     return markdown_table(header, rows)
 
 
+def _per_seed(values: dict[int, float]) -> str:
+    """``"66.4, 65.8, 58.3; 63.5"``: the values in seed order, then their mean when there are several."""
+    if not values:
+        return "-"
+    listed = ", ".join(f"{values[seed]:.1f}" for seed in sorted(values))
+    return listed if len(values) == 1 else f"{listed}; {statistics.mean(values.values()):.1f}"
+
+
+def _rule_aucs(record: dict[str, Any], rule: str | None) -> dict[str, float]:
+    """AUC per split (``val``, ``test``, ``holdout``) of ``record`` decoded with the rule named ``rule``; ``None``
+    is the default rule, whose val AUC is the study's own val pass of the chosen epoch."""
+    if rule is None:
+        aucs = {"val": record["val_auc"][str(record["chosen_epoch"])], "test": record["test"]["auc"]}
+        if "holdout" in record:
+            aucs["holdout"] = record["holdout"]["auc"]
+        return aucs
+    scored = record.get("rules", {}).get(rule, {})
+    return {split: scores["auc"] for split, scores in scored.items() if split != "options"}
+
+
+def rules_table(study: str, budget: Budget = Budget()) -> str | None:
+    """Markdown table of the decoding rules scored for the runs of ``study`` (None when no run has any): per
+    variant and rule the val, test and held-out AUC of each seed and their mean, and which rule the val split
+    chooses (the highest mean val AUC among the rules scored for all of the variant's seeds; a tie keeps the
+    default)."""
+    rows = []
+    for variant in get_study(study):
+        records = load_records(variant, budget)
+        names: list[str | None] = [None] + [name for name, rule in DECODING_RULES.items()
+                                            if variant.script in rule.scripts
+                                            and any(name in r.get("rules", {}) for r in records)]
+        if len(names) == 1:
+            continue
+        aucs = {name: [(r["seed"], _rule_aucs(r, name)) for r in records] for name in names}
+        by_split = {name: {split: {seed: a[split] for seed, a in aucs[name] if split in a}
+                           for split in ("val", "test", "holdout")} for name in names}
+        seeds = {r["seed"] for r in records}
+        complete = [name for name in names if set(by_split[name]["val"]) == seeds]
+        chosen = max(complete, key=lambda name: statistics.mean(by_split[name]["val"].values()))
+        for name in names:
+            label = DEFAULT_RULE_LABEL if name is None else DECODING_RULES[name].label
+            cells = [_per_seed(by_split[name][split]) for split in ("val", "test", "holdout")]
+            rows.append([variant.label, label, *cells, "yes" if name == chosen else ""])
+    if not rows:
+        return None
+    header = ["variant", "decoding", "val AUC (per seed; mean)", "test AUC (per seed; mean)",
+              "held-out AUC (per seed; mean)", "chosen on val"]
+    return markdown_table(header, rows)
+
+
 def val_curve_figure(study: str, budget: Budget = Budget()) -> Figure:
     """Val AUC over training epochs of every run of ``study``."""
     fig = Figure(figsize=(7, 4.5))
@@ -261,6 +378,12 @@ def write_tables(study: str, budget: Budget = Budget()) -> Path:
              f"Budgets: {[dict(b) for b in budgets]}; {len(records)} runs, {wall / 60:.0f} min of wall time "
              "(training and evaluation) on the machine that ran them.", "",
              f"![val AUC]({name}_val_auc.png)", ""]
+    rules = rules_table(study, budget)
+    if rules is not None:
+        lines += ["## Decoding rules", "",
+                  "Each run's chosen checkpoint tracked once with each test-time decoding rule (`--rules`); per "
+                  "variant, the rule with the highest mean val AUC over its seeds is marked as chosen on val "
+                  "(a tie keeps the default).", "", rules, ""]
     path = RESULTS_DIR / f"{name}.md"
     atomic_write_text(path, "\n".join(lines))
     save_figure(val_curve_figure(study, budget), RESULTS_DIR / f"{name}_val_auc.png")
