@@ -60,6 +60,7 @@ DECODING_RULES = {rule.name: rule for rule in (
                  ("TEST.WINDOW_ON=appearance",), ("cmrtrack",), 72),
 )}
 DEFAULT_RULE_LABEL = "Hann window on the decoded map (default)"
+RULE_SPLITS = ("val", "test", "holdout")
 
 
 @dataclass(frozen=True)
@@ -305,6 +306,15 @@ def _rule_aucs(record: dict[str, Any], rule: str | None) -> dict[str, float]:
     return {split: scores["auc"] for split, scores in scored.items() if split != "options"}
 
 
+def _aucs_by_split(records: list[dict[str, Any]], rule: str | None) -> dict[str, dict[int, float]]:
+    """``{split: {seed: AUC}}`` of ``records`` decoded with ``rule`` (see :func:`_rule_aucs`)."""
+    table: dict[str, dict[int, float]] = {split: {} for split in RULE_SPLITS}
+    for record in records:
+        for split, auc in _rule_aucs(record, rule).items():
+            table[split][record["seed"]] = auc
+    return table
+
+
 def rules_table(study: str, budget: Budget = Budget()) -> str | None:
     """Markdown table of the decoding rules scored for the runs of ``study`` (None when no run has any): per
     variant and rule the val, test and held-out AUC of each seed and their mean, and which rule the val split
@@ -318,15 +328,13 @@ def rules_table(study: str, budget: Budget = Budget()) -> str | None:
                                             and any(name in r.get("rules", {}) for r in records)]
         if len(names) == 1:
             continue
-        aucs = {name: [(r["seed"], _rule_aucs(r, name)) for r in records] for name in names}
-        by_split = {name: {split: {seed: a[split] for seed, a in aucs[name] if split in a}
-                           for split in ("val", "test", "holdout")} for name in names}
+        by_split = {name: _aucs_by_split(records, name) for name in names}
         seeds = {r["seed"] for r in records}
         complete = [name for name in names if set(by_split[name]["val"]) == seeds]
         chosen = max(complete, key=lambda name: statistics.mean(by_split[name]["val"].values()))
         for name in names:
             label = DEFAULT_RULE_LABEL if name is None else DECODING_RULES[name].label
-            cells = [_per_seed(by_split[name][split]) for split in ("val", "test", "holdout")]
+            cells = [_per_seed(by_split[name][split]) for split in RULE_SPLITS]
             rows.append([variant.label, label, *cells, "yes" if name == chosen else ""])
     if not rows:
         return None
