@@ -167,16 +167,23 @@ def test_a_decoding_rule_tracks_the_chosen_checkpoint_once_per_split(study_env: 
         return real_track(run, dataset, sequences, epoch, **kwargs)
 
     monkeypatch.setattr(reproduce, "track", spy)
-    rules = [DECODING_RULES["no_window"], DECODING_RULES["window_on_appearance"]]  # the second is cmrtrack's only
+    rules = [DECODING_RULES["no_window"], DECODING_RULES["window_on_appearance"],  # the second is cmrtrack's only
+             DECODING_RULES["last_epoch"]]
     run_study("main", [0], TINY, data, out, holdout_root=holdout, rules=rules)
-    epoch = record["chosen_epoch"]
-    assert tracked == [("synth_ir_test", 2, epoch, 60, "TRAIN.VAL_EPOCH_INTERVAL=1"),
+    epoch, base_option = record["chosen_epoch"], "TRAIN.VAL_EPOCH_INTERVAL=1"
+    assert tracked == [("synth_ir_test", 2, epoch, 60, base_option),
                        ("synth_ir_val", 1, epoch, 70, "TEST.WINDOW=False"),
                        ("synth_ir_test", 1, epoch, 70, "TEST.WINDOW=False"),
-                       ("synth_ir_test", 2, epoch, 71, "TEST.WINDOW=False")]
+                       ("synth_ir_test", 2, epoch, 71, "TEST.WINDOW=False"),
+                       ("synth_ir_val", 1, TINY.epochs, 74, base_option),
+                       ("synth_ir_test", 1, TINY.epochs, 74, base_option),
+                       ("synth_ir_test", 2, TINY.epochs, 75, base_option)]
     path = record_path(variant, 0, TINY)
     scored = json.loads(path.read_text())
-    assert set(scored["rules"]) == {"no_window"} and scored["rules"]["no_window"]["options"] == ["TEST.WINDOW=False"]
+    assert set(scored["rules"]) == {"no_window", "last_epoch"}
+    assert scored["rules"]["no_window"]["options"] == ["TEST.WINDOW=False"]
+    last_val = scored["rules"]["last_epoch"]["val"]["auc"]
+    assert last_val == pytest.approx(scored["val_auc"][str(TINY.epochs)])  # the training's own val pass, re-tracked
     assert [scored["rules"]["no_window"][split]["sequences"] for split in ("val", "test", "holdout")] == [1, 1, 2]
     results = out / "ostrack" / "seed0__2x32v1" / "test" / "tracking_results" / "ostrack"
     assert (results / "vit_tiny_synth_070" / "synth_ir_val").is_dir()

@@ -6,8 +6,8 @@ whose JSON exists is skipped, so a study can be completed over several sittings,
 (``docs/results/<study>.md``) are always regenerated from those files. With a held-out benchmark (``--holdout``,
 more test sequences from another generator seed, nothing chosen on it), the chosen checkpoint of each run is also
 tracked there once and the scores are added to its JSON under ``"holdout"``. Test-time decoding rules
-(:data:`DECODING_RULES`, ``--rules``) are a model choice too: each run's chosen checkpoint is tracked with each rule on
-val, test and the held-out set, the scores go under ``"rules"``, and a second table marks the rule that the val split
+(:data:`DECODING_RULES`, ``--rules``; one of them takes the last checkpoint instead of the val-chosen one) are a model
+choice too: each run is tracked with each rule on val, test and the held-out set, the scores go under ``"rules"``, and a second table marks the rule that the val split
 picks for each variant. Variants shared by several studies (the baseline, the full model) are trained once.
 Training, checkpoints and result files go to ``<out>/<variant>/seed<k>/`` and resume when interrupted.
 """
@@ -43,8 +43,9 @@ HOLDOUT_RUN_ID = 60  # results of the held-out set go to <config>_060/ beside th
 
 @dataclass(frozen=True)
 class DecodingRule:
-    """A test-time decoding rule, tried on val as a model choice: ``options`` override TEST.* keys of the trackers
-    of ``scripts``. Its val and test results go to ``<config>_<run_id>/``, its held-out results to
+    """A test-time rule, tried on val as a model choice: ``options`` override TEST.* keys of the trackers of
+    ``scripts``, and ``last_epoch`` tracks the last checkpoint (OSTrack's ``TEST.EPOCH`` convention) instead of the
+    val-chosen one. Its val and test results go to ``<config>_<run_id>/``, its held-out results to
     ``<config>_<run_id + 1>/``."""
 
     name: str
@@ -52,12 +53,15 @@ class DecodingRule:
     options: tuple[str, ...]
     scripts: tuple[str, ...]
     run_id: int
+    last_epoch: bool = False
 
 
 DECODING_RULES = {rule.name: rule for rule in (
     DecodingRule("no_window", "no Hann window", ("TEST.WINDOW=False",), ("ostrack", "cmrtrack"), 70),
     DecodingRule("window_on_appearance", "window on S_t only, motion correction unwindowed",
                  ("TEST.WINDOW_ON=appearance",), ("cmrtrack",), 72),
+    DecodingRule("last_epoch", "last checkpoint instead of the val-chosen one, default decoding", (),
+                 ("ostrack", "cmrtrack"), 74, last_epoch=True),
 )}
 DEFAULT_RULE_LABEL = "Hann window on the decoded map (default)"
 RULE_SPLITS = ("val", "test", "holdout")
@@ -165,9 +169,10 @@ def score_holdout(variant: Variant, seed: int, budget: Budget, holdout_root: Pat
 
 def score_rule(variant: Variant, seed: int, budget: Budget, rule: DecodingRule, data_root: Path, out_root: Path,
                holdout_root: Path | None = None, threads: int = 0) -> dict[str, Any]:
-    """Track the run's chosen checkpoint with ``rule`` on ``synth_ir_val`` and ``synth_ir_test`` under
-    ``data_root`` (and the held-out ``synth_ir_test`` under ``holdout_root``), each split once, and add the scores
-    to the run's record as ``record["rules"][rule.name][split]``; splits already scored are kept as they are.
+    """Track the run's chosen checkpoint (the last one for a ``last_epoch`` rule) with ``rule`` on ``synth_ir_val``
+    and ``synth_ir_test`` under ``data_root`` (and the held-out ``synth_ir_test`` under ``holdout_root``), each
+    split once, and add the scores to the run's record as ``record["rules"][rule.name][split]``; splits already
+    scored are kept as they are.
 
     Raises:
         ConfigError: ``rule`` does not apply to the variant's tracker, or a split is missing and the record's
@@ -187,9 +192,10 @@ def score_rule(variant: Variant, seed: int, budget: Budget, rule: DecodingRule, 
     base = _run(variant, seed, budget, out_root)
     _require_checkpoint(base, record, path, f"decoding rule {rule.name!r}")
     run = replace(base, cfg_options=base.cfg_options + rule.options)
+    epoch = budget.epochs if rule.last_epoch else record["chosen_epoch"]
     for split, dataset, root, run_id in missing:
         sequences = load_split(dataset, root)
-        results = track(run, dataset, sequences, record["chosen_epoch"], threads=threads, run_id=run_id)
+        results = track(run, dataset, sequences, epoch, threads=threads, run_id=run_id)
         scored[split] = {**_scores(sequences, results, variant.name), "sequences": len(sequences),
                          "root": root.name}
         LOGGER.info("%s seed %d, %s: %s AUC %.1f", variant.name, seed, rule.name, split, scored[split]["auc"])
