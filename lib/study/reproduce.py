@@ -395,9 +395,10 @@ def write_tables(study: str, budget: Budget = Budget()) -> Path:
     rules = rules_table(study, budget)
     if rules is not None:
         lines += ["## Decoding rules", "",
-                  "Each run's chosen checkpoint tracked once with each test-time decoding rule (`--rules`); per "
-                  "variant, the rule with the highest mean val AUC over its seeds is marked as chosen on val "
-                  "(a tie keeps the default).", "", rules, ""]
+                  "Each run's chosen checkpoint (the last one for `last_epoch`) tracked once with each test-time "
+                  "rule (`--rules`); per variant, the rule with the highest mean val AUC over its seeds is marked "
+                  "as chosen on val (a tie keeps the default; the last checkpoint's val AUC is never above the "
+                  "chosen one's, so `last_epoch` is a reference, not a candidate).", "", rules, ""]
     path = RESULTS_DIR / f"{name}.md"
     atomic_write_text(path, "\n".join(lines))
     save_figure(val_curve_figure(study, budget), RESULTS_DIR / f"{name}_val_auc.png")
