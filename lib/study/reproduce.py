@@ -6,10 +6,11 @@ whose JSON exists is skipped, so a study can be completed over several sittings,
 (``docs/results/<study>.md``) are always regenerated from those files. With a held-out benchmark (``--holdout``,
 more test sequences from another generator seed, nothing chosen on it), the chosen checkpoint of each run is also
 tracked there once and the scores are added to its JSON under ``"holdout"``. Test-time decoding rules
-(:data:`DECODING_RULES`, ``--rules``; one of them takes the last checkpoint instead of the val-chosen one) are a model
-choice too: each run is tracked with each rule on val, test and the held-out set, the scores go under ``"rules"``, and a second table marks the rule that the val split
-picks for each variant. Variants shared by several studies (the baseline, the full model) are trained once.
-Training, checkpoints and result files go to ``<out>/<variant>/seed<k>/`` and resume when interrupted.
+(:data:`DECODING_RULES`, ``--rules``; one of them takes the last checkpoint instead of the val-chosen one) are a
+model choice too: each run is tracked with each rule on val, test and the held-out set, the scores go under
+``"rules"``, and a second table marks the rule that the val split picks for each variant. Variants shared by
+several studies (the baseline, the full model) are trained once. Training, checkpoints and result files go to
+``<out>/<variant>/seed<k>/`` and resume when interrupted.
 """
 from __future__ import annotations
 
