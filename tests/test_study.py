@@ -82,6 +82,11 @@ def test_every_study_variant_loads_and_unknown_studies_are_refused() -> None:
         for variant in get_study(study):
             cfg = get_script(variant.script).load_config(variant.config, list(variant.cfg_options))
             assert cfg.MODEL.BACKBONE.TYPE == "vit_custom"
+    for variant in get_study("search_factor"):
+        cfg = get_script(variant.script).load_config(variant.config, list(variant.cfg_options))
+        assert (cfg.DATA.SEARCH.FACTOR, cfg.TEST.SEARCH_FACTOR) == (6.0, 6.0) and variant.name.endswith("_sf6")
+    names = [v.name for study in STUDIES.values() for v in study]
+    assert len({(v.name, v.config, v.cfg_options) for study in STUDIES.values() for v in study}) == len(set(names))
     params = {v.name for v in get_study("params")}
     assert {"gamma_0.8", "gamma_1.2", "alpha_0.3", "alpha_0.7", "beta_0.3", "beta_0.7", "m_0.08", "m_0.16"} <= params
     with pytest.raises(ConfigError, match="--study"):
@@ -120,6 +125,10 @@ def test_table_deltas_pair_each_row_with_the_reference_runs_of_the_same_seeds(st
     assert table["OSTrack baseline"]["AUC"] == "73.3 ± 15.3"
     assert table["OSTrack baseline"]["held-out AUC"] == "52.0 ± 2.8"
     assert table["OSTrack baseline"][delta] == "-" and table["w/o score fusion"]["AUC"] == "-"
+    sf6_baseline, _, sf6_full = get_study("search_factor")
+    _write_record(sf6_baseline, 0, 60.0, 50.0)
+    _write_record(sf6_full, 0, 66.0, 49.0)
+    assert "| +6.0 " in study_table("search_factor").splitlines()[-1]
 
 
 def test_rules_table_marks_the_rule_with_the_best_mean_val_auc_over_all_seeds(study_env: Path) -> None:
@@ -212,7 +221,7 @@ def test_seed_agreement_correlates_test_and_held_out_auc_over_the_runs_of_one_se
     text = seed_agreement(0)
     assert "| w/o token modulation" in text and "90.0" not in text
     assert "3 runs of seed 0: Pearson r(test AUC, held-out AUC) = 0.96" in text
-    assert "the 2 runs other than OSTrack baseline: 55.0 ± 4.2 (range 52.0 to 58.0)" in text
+    assert "the 2 runs other than OSTrack: 55.0 ± 4.2 (range 52.0 to 58.0)" in text
     with pytest.raises(ConfigError, match="seed 1: 1 runs scored on the held-out set"):
         seed_agreement(1)
 

@@ -30,7 +30,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from lib.registry import REPO_ROOT  # noqa: E402
 from lib.study.pipeline import Run, load_split, track, train  # noqa: E402
-from lib.study.studies import STUDIES, BASELINE, Variant, get_study  # noqa: E402
+from lib.study.studies import STUDIES, Variant, get_study  # noqa: E402
 from lib.test.analysis.plots import save_figure  # noqa: E402
 from lib.test.analysis.report import evaluate_trackers, markdown_table  # noqa: E402
 from lib.utils.errors import ConfigError  # noqa: E402
@@ -266,8 +266,10 @@ def _delta(records: list[dict[str, Any]], ref_records: list[dict[str, Any]], spl
 
 
 def _reference(study: str) -> Variant:
+    """The row the ΔAUC columns compare with: the baseline where the study has one (its first row), else the full
+    model (its last row)."""
     variants = get_study(study)
-    return variants[0] if variants[0].name == "ostrack" else variants[-1]
+    return variants[0] if variants[0].script == "ostrack" else variants[-1]
 
 
 def study_table(study: str, budget: Budget = Budget()) -> str:
@@ -409,8 +411,8 @@ def write_tables(study: str, budget: Budget = Budget()) -> Path:
 def seed_agreement(seed: int, budget: Budget = Budget()) -> str:
     """Markdown: for every variant of every study whose run of ``seed`` was scored on both the test split and the
     held-out set, the two AUCs; then their Pearson correlation over those runs and the held-out band of the
-    variants other than the baseline (mean ± std, range). Tells whether one seed's ranking on the test split
-    carries over to fresh sequences."""
+    variants other than OSTrack (at any search factor; mean ± std, range). Tells whether one seed's ranking on
+    the test split carries over to fresh sequences."""
     variants = {v.name: v for study in STUDIES.values() for v in study}
     runs = [(variant, record) for variant in variants.values() for record in load_records(variant, budget)
             if record["seed"] == seed and "holdout" in record]
@@ -421,7 +423,7 @@ def seed_agreement(seed: int, budget: Budget = Budget()) -> str:
     held_out = [r["holdout"]["auc"] for _, r in runs]
     table = markdown_table(["variant", "test AUC", "held-out AUC"],
                            [[v.label, f"{t:.1f}", f"{h:.1f}"] for (v, _), t, h in zip(runs, test, held_out)])
-    band = [h for (v, _), h in zip(runs, held_out) if v.name != BASELINE.name]
+    band = [h for (v, _), h in zip(runs, held_out) if v.script != "ostrack"]
     return "\n".join([table, "", f"{len(runs)} runs of seed {seed}: Pearson r(test AUC, held-out AUC) = "
                        f"{statistics.correlation(test, held_out):.2f}; held-out AUC of the {len(band)} runs other "
-                       f"than {BASELINE.label}: {_mean_std(band)} (range {min(band):.1f} to {max(band):.1f})."])
+                       f"than OSTrack: {_mean_std(band)} (range {min(band):.1f} to {max(band):.1f})."])

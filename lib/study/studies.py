@@ -5,7 +5,7 @@ with the same budget (see :mod:`lib.study.reproduce`). Paper numbers are ``(AUC,
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from lib.utils.errors import ConfigError
 
@@ -32,16 +32,25 @@ def _ablation(name: str, label: str, paper: tuple[float, float, float, float]) -
     return Variant(name, label, "cmrtrack", f"ablations/{name}", paper=paper)
 
 
+def _search_factor_6(variant: Variant) -> Variant:
+    """``variant`` with the paper's Anti-UAV410 search factor (6.0 in training and tracking) instead of the tiny
+    configs' 4.0; the crop stays 128 px, so the target covers fewer pixels and the window more context."""
+    return replace(variant, name=f"{variant.name}_sf6", label=f"{variant.label}, search factor 6",
+                   cfg_options=variant.cfg_options + ("DATA.SEARCH.FACTOR=6.0", "TEST.SEARCH_FACTOR=6.0"))
+
+
 def _param(key: str, symbol: str, value: float, paper: tuple[float, float, float, float]) -> Variant:
     return Variant(f"{symbol}_{value:g}", f"{symbol} = {value:g}", "cmrtrack", "vit_tiny_synth",
                    (f"MODEL.CMR.{key}={value}",), paper)
 
 
+NO_COUNTERFACTUAL = _ablation("no_counterfactual", "w/o counterfactual learning", (63.0, 85.9, 82.0, 64.1))
+
 STUDIES: dict[str, tuple[Variant, ...]] = {
     "main": (BASELINE, CMRTRACK),
     "ablation": (
         BASELINE,
-        _ablation("no_counterfactual", "w/o counterfactual learning", (63.0, 85.9, 82.0, 64.1)),
+        NO_COUNTERFACTUAL,
         _ablation("no_token_modulation", "w/o token modulation", (62.8, 85.6, 81.7, 63.9)),
         _ablation("no_score_fusion", "w/o score fusion", (62.7, 85.9, 81.9, 63.7)),
         _ablation("no_reliability_supervision", "w/o reliability supervision", (60.3, 81.7, 78.4, 61.4)),
@@ -73,6 +82,8 @@ STUDIES: dict[str, tuple[Variant, ...]] = {
         Variant("cmrtrack", "default (gamma 1.0, alpha 0.5, beta 0.5, m 0.12)", "cmrtrack", "vit_tiny_synth",
                 paper=CMRTRACK_PAPER),
     ),
+    # Not a table of the paper: the rows that the bar of the study names, at the paper's search factor.
+    "search_factor": tuple(_search_factor_6(v) for v in (BASELINE, NO_COUNTERFACTUAL, CMRTRACK)),
     # Not a table of the paper: tests the diagnosis in docs/results.md that CMRTrack loses abrupt jumps because
     # consecutive training frames almost never show the target and its previous position apart.
     "diagnosis": (
