@@ -82,9 +82,9 @@ def test_every_study_variant_loads_and_unknown_studies_are_refused() -> None:
         for variant in get_study(study):
             cfg = get_script(variant.script).load_config(variant.config, list(variant.cfg_options))
             assert cfg.MODEL.BACKBONE.TYPE == "vit_custom"
-    for variant in get_study("search_factor"):
-        cfg = get_script(variant.script).load_config(variant.config, list(variant.cfg_options))
-        assert (cfg.DATA.SEARCH.FACTOR, cfg.TEST.SEARCH_FACTOR) == (6.0, 6.0) and variant.name.endswith("_sf6")
+            factor = 6.0 if study == "search_factor" else 4.0
+            assert (cfg.DATA.SEARCH.FACTOR, cfg.TEST.SEARCH_FACTOR) == (factor, factor)
+            assert variant.name.endswith("_sf6") == (study == "search_factor")
     names = [v.name for study in STUDIES.values() for v in study]
     assert len({(v.name, v.config, v.cfg_options) for study in STUDIES.values() for v in study}) == len(set(names))
     params = {v.name for v in get_study("params")}
