@@ -94,8 +94,9 @@ def test_every_study_variant_loads_and_unknown_studies_are_refused() -> None:
 
 
 def _write_record(variant, seed: int, test_auc: float, holdout_auc: float | None, val_auc: float = 50.0,
-                  rules: dict[str, dict[str, float]] | None = None) -> None:
-    """A finished run's record; ``rules`` maps a rule name to its AUC per split."""
+                  rules: dict[str, dict[str, float]] | None = None, rule_epochs: dict[str, int] | None = None) -> None:
+    """A finished run's record; ``rules`` maps a rule name to its AUC per split, ``rule_epochs`` a rule name to
+    the epoch it tracked."""
     scores = {"auc": test_auc, "p": 0.0, "p_norm": 0.0, "sa": 0.0, "fps": 1.0}
     record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(Budget()),
               "cfg_options": [], "val_auc": {"10": 99.0, "12": val_auc}, "chosen_epoch": 12, "test": scores,
@@ -106,6 +107,8 @@ def _write_record(variant, seed: int, test_auc: float, holdout_auc: float | None
     if rules:
         record["rules"] = {name: {"options": [], **{split: {**scores, "auc": auc} for split, auc in aucs.items()}}
                            for name, aucs in rules.items()}
+        for name, epoch in (rule_epochs or {}).items():
+            record["rules"][name]["epoch"] = epoch
     path = record_path(variant, seed)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record))
@@ -134,8 +137,11 @@ def test_table_deltas_pair_each_row_with_the_reference_runs_of_the_same_seeds(st
 def test_rules_table_marks_the_rule_with_the_best_mean_val_auc_over_all_seeds(study_env: Path) -> None:
     baseline, no_cf, *_, full = get_study("ablation")
     assert rules_table("ablation") is None
-    _write_record(baseline, 0, 60.0, 50.0, rules={"no_window": {"val": 55.0, "test": 62.0, "holdout": 49.0}})
-    _write_record(baseline, 1, 70.0, 54.0, rules={"no_window": {"val": 47.0, "test": 71.0}})
+    large = {"val": 99.0, "test": 10.0}  # another checkpoint: a reference, never chosen
+    _write_record(baseline, 0, 60.0, 50.0, rules={"no_window": {"val": 55.0, "test": 62.0, "holdout": 49.0},
+                                                  "large_val": large}, rule_epochs={"large_val": 8})
+    _write_record(baseline, 1, 70.0, 54.0, rules={"no_window": {"val": 47.0, "test": 71.0}, "large_val": large},
+                  rule_epochs={"large_val": 4})
     _write_record(full, 0, 65.0, None, rules={"no_window": {"val": 80.0},  # seed 1 missing: cannot be chosen
                                               "window_on_appearance": {"val": 49.0}})
     _write_record(full, 1, 66.0, None, rules={"window_on_appearance": {"val": 51.0}})  # ties the default
@@ -147,8 +153,14 @@ def test_rules_table_marks_the_rule_with_the_best_mean_val_auc_over_all_seeds(st
     default = "Hann window on the decoded map (default)"
     unwindowed = DECODING_RULES["no_window"].label
     appearance = DECODING_RULES["window_on_appearance"].label
+    large_val = DECODING_RULES["large_val"].label
     assert sorted(table) == sorted([("OSTrack baseline", default), ("OSTrack baseline", unwindowed),
+                                    ("OSTrack baseline", large_val),
                                     ("CMRTrack", default), ("CMRTrack", unwindowed), ("CMRTrack", appearance)])
+    assert table["OSTrack baseline", large_val]["val AUC (per seed; mean)"] == "99.0, 99.0; 99.0"
+    assert table["OSTrack baseline", large_val]["chosen on val"] == ""
+    assert [table["OSTrack baseline", rule]["epochs"] for rule in (default, unwindowed, large_val)] == \
+        ["12,12", "12,12", "8,4"]
     ostrack_default, ostrack_unwindowed = table["OSTrack baseline", default], table["OSTrack baseline", unwindowed]
     assert ostrack_default["val AUC (per seed; mean)"] == "50.0, 50.0; 50.0"  # the chosen epoch's val pass
     assert ostrack_default["test AUC (per seed; mean)"] == "60.0, 70.0; 65.0"
@@ -160,13 +172,14 @@ def test_rules_table_marks_the_rule_with_the_best_mean_val_auc_over_all_seeds(st
     assert table["CMRTrack", default]["held-out AUC (per seed; mean)"] == "-"
 
 
-def test_a_decoding_rule_tracks_the_chosen_checkpoint_once_per_split(study_env: Path,
-                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_decoding_rule_tracks_its_checkpoint_once_per_split(study_env: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     baseline = STUDIES["main"][0]
     variant = type(baseline)(**{**baseline.__dict__, "cfg_options": TINY_OPTIONS})
     monkeypatch.setitem(STUDIES, "main", (variant,))
-    data, out, holdout = study_env / "data" / "synth_ir", study_env / "out", study_env / "holdout"
+    data, out, holdout, large = (study_env / "data" / "synth_ir", study_env / "out", study_env / "holdout",
+                                 study_env / "val40")
     write_tiny_dataset(holdout, {"test": 2}, num_frames=10)
+    write_tiny_dataset(large, {"val": 2}, num_frames=10)
     record = execute_run(variant, 0, TINY, data, out)
     tracked = []
     real_track = reproduce.track
@@ -177,40 +190,69 @@ def test_a_decoding_rule_tracks_the_chosen_checkpoint_once_per_split(study_env: 
 
     monkeypatch.setattr(reproduce, "track", spy)
     rules = [DECODING_RULES["no_window"], DECODING_RULES["window_on_appearance"],  # the second is cmrtrack's only
-             DECODING_RULES["last_epoch"]]
-    run_study("main", [0], TINY, data, out, holdout_root=holdout, rules=rules)
-    epoch, base_option = record["chosen_epoch"], "TRAIN.VAL_EPOCH_INTERVAL=1"
-    assert tracked == [("synth_ir_test", 2, epoch, 60, base_option),
-                       ("synth_ir_val", 1, epoch, 70, "TEST.WINDOW=False"),
-                       ("synth_ir_test", 1, epoch, 70, "TEST.WINDOW=False"),
-                       ("synth_ir_test", 2, epoch, 71, "TEST.WINDOW=False"),
-                       ("synth_ir_val", 1, TINY.epochs, 74, base_option),
-                       ("synth_ir_test", 1, TINY.epochs, 74, base_option),
-                       ("synth_ir_test", 2, TINY.epochs, 75, base_option)]
+             DECODING_RULES["last_epoch"], DECODING_RULES["large_val"]]
+    run_study("main", [0], TINY, data, out, holdout_root=holdout, rules=rules, large_val_root=large)
     path = record_path(variant, 0, TINY)
     scored = json.loads(path.read_text())
-    assert set(scored["rules"]) == {"no_window", "last_epoch"}
+    chosen, last, base_option = record["chosen_epoch"], TINY.epochs, "TRAIN.VAL_EPOCH_INTERVAL=1"
+    large_epoch = scored["rules"]["large_val"]["epoch"]
+
+    def default_decoding(epoch: int) -> list[tuple]:
+        """A checkpoint already tracked with default decoding is read from that pass's folders."""
+        test_id, holdout_id = (None, 60) if epoch == chosen else (74, 75) if epoch == last else (76, 77)
+        return [("synth_ir_val", 1, epoch, epoch, base_option), ("synth_ir_test", 1, epoch, test_id, base_option),
+                ("synth_ir_test", 2, epoch, holdout_id, base_option)]
+
+    assert tracked == [("synth_ir_test", 2, chosen, 60, base_option),
+                       ("synth_ir_val", 1, chosen, 70, "TEST.WINDOW=False"),
+                       ("synth_ir_test", 1, chosen, 70, "TEST.WINDOW=False"),
+                       ("synth_ir_test", 2, chosen, 71, "TEST.WINDOW=False"),
+                       *default_decoding(last),
+                       ("synth_ir_val", 2, 1, 1001, base_option), ("synth_ir_val", 2, 2, 1002, base_option),
+                       *default_decoding(large_epoch)]
+    assert set(scored["rules"]) == {"no_window", "last_epoch", "large_val"}
     assert scored["rules"]["no_window"]["options"] == ["TEST.WINDOW=False"]
-    last_val = scored["rules"]["last_epoch"]["val"]["auc"]
-    assert last_val == pytest.approx(scored["val_auc"][str(TINY.epochs)])  # the training's own val pass, re-tracked
+    assert [scored["rules"][name]["epoch"] for name in ("no_window", "last_epoch")] == [chosen, last]
+    assert scored["rules"]["last_epoch"]["val"]["auc"] == scored["val_auc"][str(last)]  # the training's val pass
+    entry = scored["rules"]["large_val"]
+    assert entry["large_val"] == {"root": "val40", "sequences": 2} and set(entry["large_val_auc"]) == {"1", "2"}
+    assert large_epoch == max((auc, int(e)) for e, auc in entry["large_val_auc"].items())[1]
+    for name, epoch in (("last_epoch", last), ("large_val", large_epoch)):
+        if epoch == chosen:  # the study's own test and held-out passes, read again
+            assert {key: scored["rules"][name]["test"][key] for key in scored["test"]} == scored["test"]
+            assert scored["rules"][name]["holdout"]["auc"] == scored["holdout"]["auc"]
     assert [scored["rules"]["no_window"][split]["sequences"] for split in ("val", "test", "holdout")] == [1, 1, 2]
     results = out / "ostrack" / "seed0__2x32v1" / "test" / "tracking_results" / "ostrack"
     assert (results / "vit_tiny_synth_070" / "synth_ir_val").is_dir()
     assert (results / "vit_tiny_synth_071" / "synth_ir_test").is_dir()
+    assert (results / "vit_tiny_synth_1002" / "synth_ir_val").is_dir()
     text = (study_env / "results" / "main__2x32v1.md").read_text()
     assert "## Decoding rules" in text and "| OSTrack baseline | no Hann window" in text
     mtime = path.stat().st_mtime_ns
     tracked.clear()
-    run_study("main", [0], TINY, data, out, holdout_root=holdout, rules=rules)
+    run_study("main", [0], TINY, data, out, holdout_root=holdout, rules=rules, large_val_root=large)
     assert tracked == [] and path.stat().st_mtime_ns == mtime
     with pytest.raises(ConfigError, match="'window_on_appearance' applies to cmrtrack, not ostrack"):
         score_rule(variant, 0, TINY, rules[1], data, out)
+    del scored["rules"]["large_val"]
+    path.write_text(json.dumps(scored))
+    with pytest.raises(ConfigError, match="'large_val' needs a larger val benchmark"):
+        score_rule(variant, 0, TINY, rules[3], data, out)
     shutil.rmtree(out / "ostrack" / "seed0__2x32v1" / "checkpoints")
     del scored["rules"]["no_window"]["holdout"]
     path.write_text(json.dumps(scored))
     score_rule(variant, 0, TINY, rules[0], data, out)  # no held-out set asked for: nothing missing, no checkpoint
     with pytest.raises(ConfigError, match="ostrack__seed0__2x32v1.json: decoding rule 'no_window' needs"):
         score_rule(variant, 0, TINY, rules[0], data, out, holdout_root=holdout)
+
+
+def test_rules_without_options_read_the_folders_that_tracked_their_checkpoint() -> None:
+    record = {"chosen_epoch": 4, "budget": {"epochs": 12}}
+    large = DECODING_RULES["large_val"]
+    assert reproduce._results_run_ids(large, record, 4) == {"val": 4, "test": None, "holdout": 60}
+    assert reproduce._results_run_ids(large, record, 12) == {"val": 12, "test": 74, "holdout": 75}
+    assert reproduce._results_run_ids(large, record, 8) == {"val": 8, "test": 76, "holdout": 77}
+    assert reproduce._results_run_ids(DECODING_RULES["no_window"], record, 4) == {"val": 70, "test": 70, "holdout": 71}
 
 
 def test_seed_agreement_correlates_test_and_held_out_auc_over_the_runs_of_one_seed(study_env: Path) -> None:

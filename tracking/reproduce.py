@@ -3,13 +3,16 @@
     python tracking/reproduce.py --study main|ablation|motion_baselines|erasing|params [--seeds 0,1,2]
         [--epochs 24 --samples_per_epoch 2048 --eval_every 4] [--out output/study] [--tables_only]
         [--holdout data/synth_ir_holdout] [--rules no_window,window_on_appearance]
+        [--large_val data/synth_ir_val40 --rules large_val]
 
 Generates the synthetic benchmark if needed, trains every missing (variant, seed) run, chooses its epoch on the
 val split, scores the test split, writes ``docs/results/runs/<variant>__seed<k>.json`` and regenerates
 ``docs/results/<study>.md`` with its plot. ``--holdout DIR`` also tracks each run's chosen checkpoint on the
 60-sequence held-out test split at DIR (generated with generator seed 1 if missing) and adds the scores to its JSON.
 ``--rules`` tracks each run's chosen checkpoint once more with each named test-time decoding rule (on val, test and,
-with ``--holdout``, the held-out set) and adds a table of them, marking the rule the val split chooses.
+with ``--holdout``, the held-out set) and adds a table of them, marking the rule the val split chooses. The rule
+``large_val`` chooses the checkpoint on the 40-sequence val split at ``--large_val DIR`` (generated with generator
+seed 2 if missing) instead of the 8 of the study's benchmark.
 """
 import argparse
 import logging
@@ -27,6 +30,8 @@ from lib.utils.errors import ConfigError, run_cli
 SPLITS = {"train": 40, "val": 8, "test": 20}
 HOLDOUT_SPLITS = {"test": 60}
 HOLDOUT_SEED = 1
+LARGE_VAL_SPLITS = {"val": 40}
+LARGE_VAL_SEED = 2
 
 
 def parse_args() -> argparse.Namespace:
@@ -46,6 +51,8 @@ def parse_args() -> argparse.Namespace:
                         help="held-out benchmark folder: also score every run's chosen checkpoint on its test split")
     parser.add_argument("--rules", default="",
                         help=f"comma-separated test-time decoding rules to score: {', '.join(DECODING_RULES)}")
+    parser.add_argument("--large_val", default=None,
+                        help="larger val benchmark folder for the rule large_val (epoch chosen on its val split)")
     return parser.parse_args()
 
 
@@ -65,15 +72,21 @@ def main() -> int:
     unknown = sorted(set(rule_names) - set(DECODING_RULES))
     if unknown:
         raise ConfigError(f"--rules: unknown rule {', '.join(unknown)} (known: {', '.join(DECODING_RULES)})")
+    needs_large_val = [name for name in rule_names if DECODING_RULES[name].epoch == "large_val"]
+    if needs_large_val and not args.large_val:
+        raise ConfigError(f"--rules {', '.join(needs_large_val)}: needs --large_val DIR (a larger val benchmark)")
     data = Path(args.data).resolve() if args.data else env_settings().synth_ir_dir
     ensure_benchmark(data, SPLITS, "150", seed=0)
     holdout = Path(args.holdout).resolve() if args.holdout else None
     if holdout is not None:
         ensure_benchmark(holdout, HOLDOUT_SPLITS, "150", seed=HOLDOUT_SEED)
+    large_val = Path(args.large_val).resolve() if args.large_val else None
+    if large_val is not None:
+        ensure_benchmark(large_val, LARGE_VAL_SPLITS, "150", seed=LARGE_VAL_SEED)
     logging.getLogger("lib.study").info("study %s, seeds %s", args.study, seeds)
     tables = run_study(args.study, seeds, budget, data, Path(args.out).resolve(), args.threads,
                        [v for v in args.variants.split(",") if v.strip()], holdout,
-                       [DECODING_RULES[name] for name in rule_names])
+                       [DECODING_RULES[name] for name in rule_names], large_val)
     print(tables.read_text())
     return 0
 

@@ -6,9 +6,10 @@ whose JSON exists is skipped, so a study can be completed over several sittings,
 (``docs/results/<study>.md``) are always regenerated from those files. With a held-out benchmark (``--holdout``,
 more test sequences from another generator seed, nothing chosen on it), the chosen checkpoint of each run is also
 tracked there once and the scores are added to its JSON under ``"holdout"``. Test-time decoding rules
-(:data:`DECODING_RULES`, ``--rules``; one of them takes the last checkpoint instead of the val-chosen one) are a
-model choice too: each run is tracked with each rule on val, test and the held-out set, the scores go under
-``"rules"``, and a second table marks the rule that the val split picks for each variant. Variants shared by
+(:data:`DECODING_RULES`, ``--rules``; two of them choose the checkpoint differently: the last one, or the best one on
+a larger val benchmark, ``--large_val``) are a model choice too: each run is tracked with each rule on val, test and
+the held-out set, the scores go under ``"rules"``, and a second table marks the rule that the val split picks for
+each variant. Variants shared by
 several studies (the baseline, the full model) are trained once. Training, checkpoints and result files go to
 ``<out>/<variant>/seed<k>/`` and resume when interrupted.
 """
@@ -20,7 +21,7 @@ import statistics
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Literal, Sequence
 
 import matplotlib
 
@@ -40,21 +41,24 @@ LOGGER = logging.getLogger("lib.study")
 RESULTS_DIR = REPO_ROOT / "docs" / "results"
 METRICS = ("auc", "p", "p_norm", "sa")
 HOLDOUT_RUN_ID = 60  # results of the held-out set go to <config>_060/ beside the val passes' <config>_<epoch>/
+LARGE_VAL_RUN_ID = 1000  # the larger val benchmark's pass of epoch e goes to <config>_<1000 + e>/
+LAST_EPOCH_RUN_ID = 74
 
 
 @dataclass(frozen=True)
 class DecodingRule:
     """A test-time rule, tried on val as a model choice: ``options`` override TEST.* keys of the trackers of
-    ``scripts``, and ``last_epoch`` tracks the last checkpoint (OSTrack's ``TEST.EPOCH`` convention) instead of the
-    val-chosen one. Its val and test results go to ``<config>_<run_id>/``, its held-out results to
-    ``<config>_<run_id + 1>/``."""
+    ``scripts``; ``epoch`` says which checkpoint it tracks: the one chosen on the val split (``"chosen"``), the last
+    one (``"last"``, OSTrack's ``TEST.EPOCH`` convention) or the one with the best AUC on the val split of a larger
+    val benchmark (``"large_val"``; every evaluated epoch is tracked there). Its val and test results go to
+    ``<config>_<run_id>/``, its held-out results to ``<config>_<run_id + 1>/``."""
 
     name: str
     label: str
     options: tuple[str, ...]
     scripts: tuple[str, ...]
     run_id: int
-    last_epoch: bool = False
+    epoch: Literal["chosen", "last", "large_val"] = "chosen"
 
 
 DECODING_RULES = {rule.name: rule for rule in (
@@ -62,7 +66,9 @@ DECODING_RULES = {rule.name: rule for rule in (
     DecodingRule("window_on_appearance", "window on S_t only, motion correction unwindowed",
                  ("TEST.WINDOW_ON=appearance",), ("cmrtrack",), 72),
     DecodingRule("last_epoch", "last checkpoint instead of the val-chosen one, default decoding", (),
-                 ("ostrack", "cmrtrack"), 74, last_epoch=True),
+                 ("ostrack", "cmrtrack"), LAST_EPOCH_RUN_ID, epoch="last"),
+    DecodingRule("large_val", "checkpoint chosen on the larger val benchmark (--large_val), default decoding", (),
+                 ("ostrack", "cmrtrack"), 76, epoch="large_val"),
 )}
 DEFAULT_RULE_LABEL = "Hann window on the decoded map (default)"
 RULE_SPLITS = ("val", "test", "holdout")
@@ -111,11 +117,24 @@ def _run(variant: Variant, seed: int, budget: Budget, out_root: Path) -> Run:
                cfg_options=variant.cfg_options + budget.options())
 
 
-def _require_checkpoint(run: Run, record: dict[str, Any], path: Path, purpose: str) -> None:
-    checkpoint = run.checkpoint(record["chosen_epoch"])
+def _require_checkpoint(run: Run, epoch: int, path: Path, purpose: str) -> None:
+    checkpoint = run.checkpoint(epoch)
     if not checkpoint.is_file():
         raise ConfigError(f"{path}: {purpose} needs the run's checkpoint {checkpoint}, which is missing "
                           "(delete the record to train the run again)")
+
+
+def _best_epoch(val_auc: dict[int, float]) -> int:
+    """The epoch with the highest val AUC; a tie goes to the later epoch."""
+    return max(val_auc, key=lambda e: (val_auc[e], e))
+
+
+def _split_scores(run: Run, dataset: str, root: Path, epoch: int, run_id: int | None, threads: int) -> dict[str, Any]:
+    """Track ``dataset`` under ``root`` with the checkpoint of ``epoch`` into ``<config>_<run_id>/`` (sequences
+    with complete results there are not tracked again) and return its scores with the sequence count and root."""
+    sequences = load_split(dataset, root)
+    results = track(run, dataset, sequences, epoch, threads=threads, run_id=run_id)
+    return {**_scores(sequences, results, run.name), "sequences": len(sequences), "root": root.name}
 
 
 def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, out_root: Path,
@@ -130,7 +149,7 @@ def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, ou
     for epoch in budget.eval_epochs():
         results = track(run, "synth_ir_val", val_sequences, epoch, threads=threads, run_id=epoch)
         val[epoch] = _scores(val_sequences, results, variant.name)["auc"]
-    chosen = max(val, key=lambda e: (val[e], e))
+    chosen = _best_epoch(val)
     test_sequences = load_split("synth_ir_test", data_root)
     test = _scores(test_sequences, track(run, "synth_ir_test", test_sequences, chosen, threads=threads), variant.name)
     record = {
@@ -157,7 +176,7 @@ def score_holdout(variant: Variant, seed: int, budget: Budget, holdout_root: Pat
     if "holdout" in record:
         return record
     run = _run(variant, seed, budget, out_root)
-    _require_checkpoint(run, record, path, "the held-out set")
+    _require_checkpoint(run, record["chosen_epoch"], path, "the held-out set")
     started = time.perf_counter()
     sequences = load_split("synth_ir_test", holdout_root)
     results = track(run, "synth_ir_test", sequences, record["chosen_epoch"], threads=threads, run_id=HOLDOUT_RUN_ID)
@@ -168,51 +187,95 @@ def score_holdout(variant: Variant, seed: int, budget: Budget, holdout_root: Pat
     return record
 
 
+def _rule_epoch(record: dict[str, Any], rule: DecodingRule | None, scored: dict[str, Any]) -> int | None:
+    """The checkpoint epoch that ``rule`` (``None``: the default) tracks for ``record``; ``scored`` is the rule's
+    entry in the record. ``None`` for a ``large_val`` rule not yet scored."""
+    if rule is None or rule.epoch == "chosen":
+        return record["chosen_epoch"]
+    if rule.epoch == "last":
+        return record["budget"]["epochs"]
+    return scored.get("epoch")
+
+
+def _results_run_ids(rule: DecodingRule, record: dict[str, Any], epoch: int) -> dict[str, int | None]:
+    """Results folder (``run_id``) of each split for ``rule`` tracking the checkpoint of ``epoch``. A rule
+    without options decodes like the default, so it reads the passes that already tracked that checkpoint: the
+    training's val pass, the study's test and held-out passes of the chosen epoch, the ``last_epoch`` rule's of
+    the last epoch; anything else goes to the rule's own folders."""
+    if rule.options:
+        return {"val": rule.run_id, "test": rule.run_id, "holdout": rule.run_id + 1}
+    if epoch == record["chosen_epoch"]:
+        return {"val": epoch, "test": None, "holdout": HOLDOUT_RUN_ID}
+    if epoch == record["budget"]["epochs"]:
+        return {"val": epoch, "test": LAST_EPOCH_RUN_ID, "holdout": LAST_EPOCH_RUN_ID + 1}
+    return {"val": epoch, "test": rule.run_id, "holdout": rule.run_id + 1}
+
+
+def _choose_on_large_val(run: Run, budget: Budget, root: Path, threads: int) -> dict[str, Any]:
+    """Track every evaluated epoch on the val split under ``root`` (into ``<config>_<1000 + epoch>/``) and return
+    the chosen epoch with the val curve, for a ``large_val`` rule's entry."""
+    sequences = load_split("synth_ir_val", root)
+    curve = {}
+    for epoch in budget.eval_epochs():
+        results = track(run, "synth_ir_val", sequences, epoch, threads=threads, run_id=LARGE_VAL_RUN_ID + epoch)
+        curve[epoch] = _scores(sequences, results, run.name)["auc"]
+    return {"epoch": _best_epoch(curve), "large_val_auc": {str(e): auc for e, auc in curve.items()},
+            "large_val": {"root": root.name, "sequences": len(sequences)}}
+
+
 def score_rule(variant: Variant, seed: int, budget: Budget, rule: DecodingRule, data_root: Path, out_root: Path,
-               holdout_root: Path | None = None, threads: int = 0) -> dict[str, Any]:
-    """Track the run's chosen checkpoint (the last one for a ``last_epoch`` rule) with ``rule`` on ``synth_ir_val``
-    and ``synth_ir_test`` under ``data_root`` (and the held-out ``synth_ir_test`` under ``holdout_root``), each
-    split once, and add the scores to the run's record as ``record["rules"][rule.name][split]``; splits already
-    scored are kept as they are.
+               holdout_root: Path | None = None, large_val_root: Path | None = None,
+               threads: int = 0) -> dict[str, Any]:
+    """Track the checkpoint that ``rule`` takes (see :class:`DecodingRule`; a ``large_val`` rule first tracks
+    every evaluated epoch on the val split under ``large_val_root``) with ``rule`` on ``synth_ir_val`` and
+    ``synth_ir_test`` under ``data_root`` (and the held-out ``synth_ir_test`` under ``holdout_root``), each split
+    once, and add the scores to the run's record as ``record["rules"][rule.name][split]``, with the epoch; splits
+    already scored are kept as they are.
 
     Raises:
-        ConfigError: ``rule`` does not apply to the variant's tracker, or a split is missing and the record's
-            checkpoint is not under ``out_root``.
+        ConfigError: ``rule`` does not apply to the variant's tracker; a split is missing and a checkpoint it
+            needs is not under ``out_root``; a ``large_val`` rule is not scored yet and ``large_val_root`` is None.
     """
     if variant.script not in rule.scripts:
         raise ConfigError(f"decoding rule {rule.name!r} applies to {', '.join(rule.scripts)}, not {variant.script}")
     path = record_path(variant, seed, budget)
     record = json.loads(path.read_text())
     scored = dict(record.get("rules", {}).get(rule.name, {}))
-    splits = [("val", "synth_ir_val", data_root, rule.run_id), ("test", "synth_ir_test", data_root, rule.run_id)]
+    splits = {"val": ("synth_ir_val", data_root), "test": ("synth_ir_test", data_root)}
     if holdout_root is not None:
-        splits.append(("holdout", "synth_ir_test", holdout_root, rule.run_id + 1))
-    missing = [split for split in splits if split[0] not in scored]
+        splits["holdout"] = ("synth_ir_test", holdout_root)
+    missing = [split for split in splits if split not in scored]
     if not missing:
         return record
     base = _run(variant, seed, budget, out_root)
-    _require_checkpoint(base, record, path, f"decoding rule {rule.name!r}")
     run = replace(base, cfg_options=base.cfg_options + rule.options)
-    epoch = budget.epochs if rule.last_epoch else record["chosen_epoch"]
-    for split, dataset, root, run_id in missing:
-        sequences = load_split(dataset, root)
-        results = track(run, dataset, sequences, epoch, threads=threads, run_id=run_id)
-        scored[split] = {**_scores(sequences, results, variant.name), "sequences": len(sequences),
-                         "root": root.name}
+    epoch = _rule_epoch(record, rule, scored)
+    if epoch is None:
+        if large_val_root is None:
+            raise ConfigError(f"decoding rule {rule.name!r} needs a larger val benchmark (--large_val)")
+        for evaluated in budget.eval_epochs():
+            _require_checkpoint(base, evaluated, path, f"decoding rule {rule.name!r}")
+        scored.update(_choose_on_large_val(run, budget, large_val_root, threads))
+        epoch = scored["epoch"]
+    _require_checkpoint(base, epoch, path, f"decoding rule {rule.name!r}")
+    run_ids = _results_run_ids(rule, record, epoch)
+    for split in missing:
+        dataset, root = splits[split]
+        scored[split] = _split_scores(run, dataset, root, epoch, run_ids[split], threads)
         LOGGER.info("%s seed %d, %s: %s AUC %.1f", variant.name, seed, rule.name, split, scored[split]["auc"])
-    record.setdefault("rules", {})[rule.name] = {"options": list(rule.options), **scored}
+    record.setdefault("rules", {})[rule.name] = {"options": list(rule.options), **scored, "epoch": epoch}
     atomic_write_json(path, record, indent=1)
     return record
 
 
 def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out_root: Path,
               threads: int = 0, only: Sequence[str] = (), holdout_root: Path | None = None,
-              rules: Sequence[DecodingRule] = ()) -> Path:
+              rules: Sequence[DecodingRule] = (), large_val_root: Path | None = None) -> Path:
     """Execute every missing run of ``study`` (a run whose JSON exists is skipped), seed by seed so that an
     interrupted study holds complete seeds, then rebuild its table and return its path. ``only`` restricts it to
     those variant names; with ``holdout_root`` every run is also scored on that held-out benchmark
     (:func:`score_holdout`); every rule of ``rules`` that applies to a run's tracker is scored too
-    (:func:`score_rule`)."""
+    (:func:`score_rule`, a ``large_val`` rule on ``large_val_root``)."""
     variants = get_study(study)
     unknown = sorted(set(only) - {v.name for v in variants})
     if unknown:
@@ -231,7 +294,8 @@ def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out
                 score_holdout(variant, seed, budget, holdout_root, out_root, threads)
             for rule in rules:
                 if variant.script in rule.scripts:
-                    score_rule(variant, seed, budget, rule, data_root, out_root, holdout_root, threads)
+                    score_rule(variant, seed, budget, rule, data_root, out_root, holdout_root, large_val_root,
+                               threads)
     return write_tables(study, budget)
 
 
@@ -312,7 +376,7 @@ def _rule_aucs(record: dict[str, Any], rule: str | None) -> dict[str, float]:
             aucs["holdout"] = record["holdout"]["auc"]
         return aucs
     scored = record.get("rules", {}).get(rule, {})
-    return {split: scores["auc"] for split, scores in scored.items() if split != "options"}
+    return {split: scored[split]["auc"] for split in RULE_SPLITS if split in scored}
 
 
 def _aucs_by_split(records: list[dict[str, Any]], rule: str | None) -> dict[str, dict[int, float]]:
@@ -326,9 +390,9 @@ def _aucs_by_split(records: list[dict[str, Any]], rule: str | None) -> dict[str,
 
 def rules_table(study: str, budget: Budget = Budget()) -> str | None:
     """Markdown table of the decoding rules scored for the runs of ``study`` (None when no run has any): per
-    variant and rule the val, test and held-out AUC of each seed and their mean, and which rule the val split
-    chooses (the highest mean val AUC among the rules scored for all of the variant's seeds; a tie keeps the
-    default)."""
+    variant and rule the checkpoint epoch and the val, test and held-out AUC of each seed and their mean, and
+    which rule the val split chooses (the highest mean val AUC among the rules that track the chosen checkpoint
+    and are scored for all of the variant's seeds; a tie keeps the default)."""
     rows = []
     for variant in get_study(study):
         records = load_records(variant, budget)
@@ -339,33 +403,50 @@ def rules_table(study: str, budget: Budget = Budget()) -> str | None:
             continue
         by_split = {name: _aucs_by_split(records, name) for name in names}
         seeds = {r["seed"] for r in records}
-        complete = [name for name in names if set(by_split[name]["val"]) == seeds]
+        complete = [name for name in names if set(by_split[name]["val"]) == seeds
+                    and (name is None or DECODING_RULES[name].epoch == "chosen")]
         chosen = max(complete, key=lambda name: statistics.mean(by_split[name]["val"].values()))
         for name in names:
-            label = DEFAULT_RULE_LABEL if name is None else DECODING_RULES[name].label
+            rule = None if name is None else DECODING_RULES[name]
+            epochs = [_rule_epoch(r, rule, r.get("rules", {}).get(name, {})) for r in records]
             cells = [_per_seed(by_split[name][split]) for split in RULE_SPLITS]
-            rows.append([variant.label, label, *cells, "yes" if name == chosen else ""])
+            rows.append([variant.label, DEFAULT_RULE_LABEL if rule is None else rule.label,
+                         ",".join("-" if e is None else str(e) for e in epochs), *cells,
+                         "yes" if name == chosen else ""])
     if not rows:
         return None
-    header = ["variant", "decoding", "val AUC (per seed; mean)", "test AUC (per seed; mean)",
+    header = ["variant", "decoding", "epochs", "val AUC (per seed; mean)", "test AUC (per seed; mean)",
               "held-out AUC (per seed; mean)", "chosen on val"]
     return markdown_table(header, rows)
 
 
-def val_curve_figure(study: str, budget: Budget = Budget()) -> Figure:
-    """Val AUC over training epochs of every run of ``study``."""
-    fig = Figure(figsize=(7, 4.5))
-    ax = fig.subplots()
-    for variant in get_study(study):
-        for record in load_records(variant, budget):
-            epochs = sorted(int(e) for e in record["val_auc"])
-            ax.plot(epochs, [record["val_auc"][str(e)] for e in epochs], marker="o",
-                    label=f"{variant.label}, seed {record['seed']}")
+def _plot_curves(ax, curves: list[tuple[str, dict[str, float]]]) -> None:
+    """One line per ``(label, {epoch: AUC})``."""
+    for label, curve in curves:
+        epochs = sorted(int(e) for e in curve)
+        ax.plot(epochs, [curve[str(e)] for e in epochs], marker="o", label=label)
     ax.set_xlabel("epoch")
     ax.set_ylabel("val AUC (%)")
-    ax.set_title(f"study {study}: val AUC during training")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
+
+
+def val_curve_figure(study: str, budget: Budget = Budget()) -> Figure:
+    """Val AUC over training epochs of every run of ``study``; beside it, where runs were scored with the
+    ``large_val`` rule, their curves on the larger val benchmark."""
+    runs = [(f"{variant.label}, seed {record['seed']}", record)
+            for variant in get_study(study) for record in load_records(variant, budget)]
+    large = [(label, record["rules"]["large_val"]) for label, record in runs
+             if "large_val_auc" in record.get("rules", {}).get("large_val", {})]
+    fig = Figure(figsize=(14, 4.5) if large else (7, 4.5))
+    axes = fig.subplots(1, 2 if large else 1, squeeze=False)[0]
+    _plot_curves(axes[0], [(label, record["val_auc"]) for label, record in runs])
+    axes[0].set_title(f"study {study}: val AUC during training")
+    if large:
+        sizes = ", ".join(sorted({f"{e['large_val']['root']} ({e['large_val']['sequences']} sequences)"
+                                  for _, e in large}))
+        _plot_curves(axes[1], [(label, entry["large_val_auc"]) for label, entry in large])
+        axes[1].set_title(f"the same checkpoints on {sizes}", fontsize=9)
     return fig
 
 
@@ -398,10 +479,12 @@ def write_tables(study: str, budget: Budget = Budget()) -> Path:
     rules = rules_table(study, budget)
     if rules is not None:
         lines += ["## Decoding rules", "",
-                  "Each run's chosen checkpoint (the last one for `last_epoch`) tracked once with each test-time "
-                  "rule (`--rules`); per variant, the rule with the highest mean val AUC over its seeds is marked "
-                  "as chosen on val (a tie keeps the default; the last checkpoint's val AUC is never above the "
-                  "chosen one's, so `last_epoch` is a reference, not a candidate).", "", rules, ""]
+                  "Each run's chosen checkpoint (the last one for `last_epoch`, the best one on the larger val "
+                  "benchmark for `large_val`) tracked once with each test-time rule (`--rules`); the val column "
+                  "is the val split of `data/synth_ir` for every rule. Per variant, the rule with the highest "
+                  "mean val AUC over its seeds is marked as chosen on val (a tie keeps the default; another "
+                  "checkpoint's val AUC is never above the chosen one's, so `last_epoch` and `large_val` are "
+                  "references, not candidates).", "", rules, ""]
     path = RESULTS_DIR / f"{name}.md"
     atomic_write_text(path, "\n".join(lines))
     save_figure(val_curve_figure(study, budget), RESULTS_DIR / f"{name}_val_auc.png")
