@@ -9,9 +9,8 @@ tracked there once and the scores are added to its JSON under ``"holdout"``. Tes
 (:data:`DECODING_RULES`, ``--rules``; two of them choose the checkpoint differently: the last one, or the best one on
 a larger val benchmark, ``--large_val``) are a model choice too: each run is tracked with each rule on val, test and
 the held-out set, the scores go under ``"rules"``, and a second table marks the rule that the val split picks for
-each variant. Variants shared by
-several studies (the baseline, the full model) are trained once. Training, checkpoints and result files go to
-``<out>/<variant>/seed<k>/`` and resume when interrupted.
+each variant. Variants shared by several studies (the baseline, the full model) are trained once. Training,
+checkpoints and result files go to ``<out>/<variant>/seed<k>/`` and resume when interrupted.
 """
 from __future__ import annotations
 
