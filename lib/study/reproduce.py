@@ -128,6 +128,17 @@ def _best_epoch(val_auc: dict[int, float]) -> int:
     return max(val_auc, key=lambda e: (val_auc[e], e))
 
 
+def _val_curve(run: Run, budget: Budget, root: Path, run_id_offset: int, threads: int) -> tuple[dict[int, float], int]:
+    """Track the val split under ``root`` with every evaluated checkpoint (epoch ``e`` into
+    ``<config>_<run_id_offset + e>/``); return ``{epoch: AUC}`` and the number of val sequences."""
+    sequences = load_split("synth_ir_val", root)
+    curve = {}
+    for epoch in budget.eval_epochs():
+        results = track(run, "synth_ir_val", sequences, epoch, threads=threads, run_id=run_id_offset + epoch)
+        curve[epoch] = _scores(sequences, results, run.name)["auc"]
+    return curve, len(sequences)
+
+
 def _split_scores(run: Run, dataset: str, root: Path, epoch: int, run_id: int | None, threads: int) -> dict[str, Any]:
     """Track ``dataset`` under ``root`` with the checkpoint of ``epoch`` into ``<config>_<run_id>/`` (sequences
     with complete results there are not tracked again) and return its scores with the sequence count and root."""
@@ -143,18 +154,14 @@ def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, ou
     started = time.perf_counter()
     train(run)
     trained = time.perf_counter()
-    val_sequences = load_split("synth_ir_val", data_root)
-    val = {}
-    for epoch in budget.eval_epochs():
-        results = track(run, "synth_ir_val", val_sequences, epoch, threads=threads, run_id=epoch)
-        val[epoch] = _scores(val_sequences, results, variant.name)["auc"]
+    val, val_count = _val_curve(run, budget, data_root, 0, threads)
     chosen = _best_epoch(val)
     test_sequences = load_split("synth_ir_test", data_root)
     test = _scores(test_sequences, track(run, "synth_ir_test", test_sequences, chosen, threads=threads), variant.name)
     record = {
         "variant": asdict(variant), "seed": seed, "budget": asdict(budget),
         "cfg_options": list(run.cfg_options), "val_auc": {str(e): v for e, v in val.items()},
-        "chosen_epoch": chosen, "test": test, "sequences": {"val": len(val_sequences), "test": len(test_sequences)},
+        "chosen_epoch": chosen, "test": test, "sequences": {"val": val_count, "test": len(test_sequences)},
         "wall_time_s": {"train": round(trained - started, 1), "evaluate": round(time.perf_counter() - trained, 1)},
     }
     atomic_write_json(record_path(variant, seed, budget), record, indent=1)
@@ -177,10 +184,8 @@ def score_holdout(variant: Variant, seed: int, budget: Budget, holdout_root: Pat
     run = _run(variant, seed, budget, out_root)
     _require_checkpoint(run, record["chosen_epoch"], path, "the held-out set")
     started = time.perf_counter()
-    sequences = load_split("synth_ir_test", holdout_root)
-    results = track(run, "synth_ir_test", sequences, record["chosen_epoch"], threads=threads, run_id=HOLDOUT_RUN_ID)
-    record["holdout"] = {**_scores(sequences, results, variant.name), "sequences": len(sequences),
-                         "root": holdout_root.name, "wall_time_s": round(time.perf_counter() - started, 1)}
+    scores = _split_scores(run, "synth_ir_test", holdout_root, record["chosen_epoch"], HOLDOUT_RUN_ID, threads)
+    record["holdout"] = {**scores, "wall_time_s": round(time.perf_counter() - started, 1)}
     atomic_write_json(path, record, indent=1)
     LOGGER.info("%s seed %d: held-out AUC %.1f", variant.name, seed, record["holdout"]["auc"])
     return record
@@ -213,13 +218,9 @@ def _results_run_ids(rule: DecodingRule, record: dict[str, Any], epoch: int) -> 
 def _choose_on_large_val(run: Run, budget: Budget, root: Path, threads: int) -> dict[str, Any]:
     """Track every evaluated epoch on the val split under ``root`` (into ``<config>_<1000 + epoch>/``) and return
     the chosen epoch with the val curve, for a ``large_val`` rule's entry."""
-    sequences = load_split("synth_ir_val", root)
-    curve = {}
-    for epoch in budget.eval_epochs():
-        results = track(run, "synth_ir_val", sequences, epoch, threads=threads, run_id=LARGE_VAL_RUN_ID + epoch)
-        curve[epoch] = _scores(sequences, results, run.name)["auc"]
+    curve, count = _val_curve(run, budget, root, LARGE_VAL_RUN_ID, threads)
     return {"epoch": _best_epoch(curve), "large_val_auc": {str(e): auc for e, auc in curve.items()},
-            "large_val": {"root": root.name, "sequences": len(sequences)}}
+            "large_val": {"root": root.name, "sequences": count}}
 
 
 def score_rule(variant: Variant, seed: int, budget: Budget, rule: DecodingRule, data_root: Path, out_root: Path,
