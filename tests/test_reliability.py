@@ -43,7 +43,10 @@ def environment(data_dir: Path | None = None) -> dict[str, str]:
     return env
 
 
-def run(cmd: list[str], data_dir: Path | None = None, timeout: float = 180) -> subprocess.CompletedProcess:
+HANG_GUARD_S = 600.0  # only stops a hung child; generous so that a loaded machine does not fail a test
+
+
+def run(cmd: list[str], data_dir: Path | None = None, timeout: float = HANG_GUARD_S) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, cwd=ROOT, env=environment(data_dir), capture_output=True, text=True,
                           timeout=timeout, check=False)
 
@@ -258,7 +261,7 @@ def test_broken_frame_fails_its_sequence_and_the_others_complete(world: dict[str
 # ---------------------------------------------------------------- killed runs
 
 
-def wait_for(predicate: Callable[[], bool], process: subprocess.Popen, timeout: float = 120) -> None:
+def wait_for(predicate: Callable[[], bool], process: subprocess.Popen, timeout: float = HANG_GUARD_S) -> None:
     deadline = time.monotonic() + timeout
     while not predicate():
         assert process.poll() is None, process.communicate()[1][-3000:]
