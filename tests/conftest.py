@@ -69,6 +69,23 @@ def write_tiny_dataset(root: Path, splits: dict[str, int], num_frames: int = 12)
     return root
 
 
+def write_json(path: Path, res: list) -> Path:
+    """An Anti-UAV410 result file ``{"res": [[x, y, w, h] or [] per frame]}``."""
+    path.write_text(json.dumps({"res": res}))
+    return path
+
+
+def write_fake_results(folder: Path, seqs: list, shift: float) -> Path:
+    """Result files for ``seqs`` (``Sequence`` objects): the ground-truth boxes moved ``shift`` px to the right,
+    ``[]`` where the target is absent, 10 ms per frame."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for seq in seqs:
+        res = [(box + [shift, 0, 0, 0]).tolist() if ex else [] for box, ex in zip(seq.labels.boxes, seq.labels.exist)]
+        write_json(folder / f"{seq.name}.txt", res)
+        (folder / f"{seq.name}_time.txt").write_text("\n".join(["0.01"] * seq.num_frames))
+    return folder
+
+
 @pytest.fixture(scope="session")
 def tiny_antiuav(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Session-wide tiny dataset: train 3, val 1, test 2 sequences of 12 frames (160x128)."""

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import write_fake_results, write_json
 from lib.test.analysis.attributes import attribute_groups, load_attributes
 from lib.test.analysis.metrics import (NORM_PRECISION_THRESHOLDS, SUCCESS_THRESHOLDS, box_iou, centre_error,
                                        score_sequence, state_accuracy)
@@ -201,11 +202,6 @@ def test_matches_frame_by_frame_reference_on_random_sequence():
 
 
 # ---------------------------------------------------------------- result files
-def write_json(path: Path, res: list) -> Path:
-    path.write_text(json.dumps({"res": res}))
-    return path
-
-
 def test_read_json_and_text_results(tmp_path):
     pred = read_result_file(write_json(tmp_path / "a.txt", [GT, [], [1, 2, 3, 4]]), num_frames=3)
     assert pred.present.tolist() == [True, False, True]
@@ -353,15 +349,6 @@ def test_write_report_plots(tmp_path):
 
 
 # ---------------------------------------------------------------- files and command line
-def write_fake_results(folder: Path, seqs: list[Sequence], shift: float) -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
-    for seq in seqs:
-        res = [(box + [shift, 0, 0, 0]).tolist() if ex else [] for box, ex in zip(seq.labels.boxes, seq.labels.exist)]
-        write_json(folder / f"{seq.name}.txt", res)
-        (folder / f"{seq.name}_time.txt").write_text("\n".join(["0.01"] * seq.num_frames))
-    return folder
-
-
 def test_evaluate_trackers_on_tiny_dataset(tiny_antiuav, tmp_path):
     seqs = get_dataset("antiuav410_test", root=tiny_antiuav)
     a = write_fake_results(tmp_path / "a", seqs, 0.0)

@@ -33,6 +33,8 @@ from lib.study.pipeline import Run, load_split, track, train  # noqa: E402
 from lib.study.studies import STUDIES, Variant, get_study  # noqa: E402
 from lib.test.analysis.plots import save_figure  # noqa: E402
 from lib.test.analysis.report import evaluate_trackers, markdown_table  # noqa: E402
+from lib.test.analysis.results_io import tracker_dir  # noqa: E402
+from lib.test.parameter import config_label  # noqa: E402
 from lib.utils.errors import ConfigError  # noqa: E402
 from lib.utils.io import atomic_write_json, atomic_write_text  # noqa: E402
 
@@ -201,18 +203,36 @@ def _rule_epoch(record: dict[str, Any], rule: DecodingRule | None, scored: dict[
     return scored.get("epoch")
 
 
-def _results_run_ids(rule: DecodingRule, record: dict[str, Any], epoch: int) -> dict[str, int | None]:
-    """Results folder (``run_id``) of each split for ``rule`` tracking the checkpoint of ``epoch``. A rule
-    without options decodes like the default, so it reads the passes that already tracked that checkpoint: the
-    training's val pass, the study's test and held-out passes of the chosen epoch, the ``last_epoch`` rule's of
-    the last epoch; anything else goes to the rule's own folders."""
-    if rule.options:
+def _results_run_ids(rule: DecodingRule | None, record: dict[str, Any], epoch: int) -> dict[str, int | None]:
+    """Results folder (``run_id``) of each split for ``rule`` (``None``: the default) tracking the checkpoint of
+    ``epoch``. A rule without options decodes like the default, so it reads the passes that already tracked that
+    checkpoint: the training's val pass, the study's test and held-out passes of the chosen epoch, the
+    ``last_epoch`` rule's of the last epoch; anything else goes to the rule's own folders."""
+    if rule is not None and rule.options:
         return {"val": rule.run_id, "test": rule.run_id, "holdout": rule.run_id + 1}
     if epoch == record["chosen_epoch"]:
         return {"val": epoch, "test": None, "holdout": HOLDOUT_RUN_ID}
     if epoch == record["budget"]["epochs"]:
         return {"val": epoch, "test": LAST_EPOCH_RUN_ID, "holdout": LAST_EPOCH_RUN_ID + 1}
     return {"val": epoch, "test": rule.run_id, "holdout": rule.run_id + 1}
+
+
+def results_folder(variant: Variant, record: dict[str, Any], out_root: Path, rule: DecodingRule | None,
+                   split: Literal["test", "holdout"]) -> Path:
+    """The folder of result files from which ``record``'s AUC on ``split`` was scored, with the default decoding
+    (``rule`` None) or with ``rule``; the run's folders are under ``out_root`` as :func:`run_study` made them.
+
+    Raises:
+        ConfigError: ``record`` has no ``split`` scores for ``rule``.
+    """
+    scored = record if rule is None else record.get("rules", {}).get(rule.name, {})
+    if split not in scored:
+        name = "the default decoding" if rule is None else f"rule {rule.name!r}"
+        raise ConfigError(f"{record_path(variant, record['seed'], Budget(**record['budget']))}: no {split} scores "
+                          f"with {name} (run the study with it)")
+    run = _run(variant, record["seed"], Budget(**record["budget"]), out_root)
+    run_id = _results_run_ids(rule, record, _rule_epoch(record, rule, scored))[split]
+    return tracker_dir(run.script, config_label(run.config), "synth_ir_test", run.save_dir, run_id).resolve()
 
 
 def _choose_on_large_val(run: Run, budget: Budget, root: Path, threads: int) -> dict[str, Any]:
@@ -329,7 +349,7 @@ def _delta(records: list[dict[str, Any]], ref_records: list[dict[str, Any]], spl
     return f"{statistics.mean(gaps):+.1f}"
 
 
-def _reference(study: str) -> Variant:
+def reference_variant(study: str) -> Variant:
     """The row the ΔAUC columns compare with: the baseline where the study has one (its first row), else the full
     model (its last row)."""
     variants = get_study(study)
@@ -339,7 +359,7 @@ def _reference(study: str) -> Variant:
 def study_table(study: str, budget: Budget = Budget()) -> str:
     """Markdown table: per variant the test scores (mean ± std over seeds), ΔAUC to the reference row (same
     seeds), the held-out AUC and its ΔAUC, the seeds, the chosen epochs and the paper's numbers."""
-    reference = _reference(study)
+    reference = reference_variant(study)
     ref_records = load_records(reference, budget)
     rows = []
     for variant in get_study(study):

@@ -154,11 +154,13 @@ def read_result_file(path: str | Path, num_frames: int | None = None, xyxy: bool
     return Prediction(boxes=boxes, present=present, times=times)
 
 
-def tracker_dir(script: str, config: str, dataset: str, save_dir: str | Path | None = None) -> Path:
+def tracker_dir(script: str, config: str, dataset: str, save_dir: str | Path | None = None,
+                run_id: int | None = None) -> Path:
     """``<save_dir>/test/tracking_results/<script>/<config>/<dataset>`` (``save_dir`` from env_settings() by
-    default), where tracking/test.py writes."""
+    default), where tracking/test.py writes; with ``run_id`` k the config folder is ``<config>_<k:03d>`` (as
+    pytracking)."""
     results = env_settings().results_dir if save_dir is None else Path(save_dir) / "test" / "tracking_results"
-    return results / script / config / dataset
+    return results / script / (config if run_id is None else f"{config}_{run_id:03d}") / dataset
 
 
 def parse_tracker(spec: str, dataset: str, save_dir: str | Path | None = None) -> TrackerSource:

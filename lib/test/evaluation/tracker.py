@@ -26,10 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from lib.registry import get_script
+from lib.test.analysis.results_io import tracker_dir
 from lib.test.evaluation.datasets import Sequence
 from lib.test.parameter import TrackerParams, config_label
 from lib.test.tracker.basetracker import BaseTracker
-from lib.train.admin.environment import env_settings
 from lib.utils.antiuav_io import SequenceLabels, check_sequence_name
 from lib.utils.errors import DataError
 from lib.utils.io import atomic_write_json, atomic_write_text
@@ -109,10 +109,8 @@ class Tracker:
                  run_id: int | None = None) -> None:
         self.params = params
         self.dataset_name = dataset_name
-        root = env_settings().save_dir if save_dir is None else Path(save_dir)
-        config = config_label(params.config_name) + ("" if run_id is None else f"_{run_id:03d}")
-        self.results_dir = (root / "test" / "tracking_results" / params.script / config
-                            / check_sequence_name(dataset_name, "--dataset")).resolve()
+        self.results_dir = tracker_dir(params.script, config_label(params.config_name),
+                                       check_sequence_name(dataset_name, "--dataset"), save_dir, run_id).resolve()
 
     def create_tracker(self, device: str | None = None) -> BaseTracker:
         """A fresh test tracker of the script, on ``device`` (default ``params.device``)."""

@@ -1,0 +1,94 @@
+"""How far can a study's ΔAUC be trusted? A paired bootstrap over the sequences (and seeds) of its runs.
+
+The study tables give ΔAUC = mean over seeds of (variant's AUC - reference's AUC) on the 20-sequence test split
+and the 60-sequence held-out set. This module reads the result files the study scored (they stay under
+``output/study/`` on the machine that ran it; the committed records hold only the overall scores), takes the
+per-sequence AUC differences of each seed's pair of runs and bootstraps them
+(:func:`lib.test.analysis.bootstrap.paired_bootstrap`). Before using a folder it checks that its scores equal
+the record's, so the intervals are those of the runs the tables report.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal, Sequence
+
+import numpy as np
+
+from lib.study.pipeline import load_split
+from lib.study.reproduce import Budget, DecodingRule, load_records, record_path, results_folder
+from lib.study.studies import Variant
+from lib.test.analysis.bootstrap import BootstrapInterval, paired_bootstrap
+from lib.test.analysis.report import evaluate_trackers, markdown_table
+from lib.utils.errors import ConfigError, DataError
+
+SPLIT_LABELS = {"test": "test split", "holdout": "held-out set"}
+DEFAULT_LABEL = "checkpoint chosen on the study's val split, default decoding"
+_TOLERANCE = 1e-6
+
+
+def _scored_auc(record: dict, rule: DecodingRule | None, split: str) -> float:
+    scored = record if rule is None else record["rules"][rule.name]
+    return float(scored[split]["auc"])
+
+
+def paired_differences(variant: Variant, reference: Variant, budget: Budget, split: Literal["test", "holdout"],
+                       rule: DecodingRule | None, out_root: Path, root: Path,
+                       seeds: Sequence[int] = ()) -> tuple[list[int], np.ndarray]:
+    """The seeds (ascending) that both variants have a record of with ``budget`` (only ``seeds`` when given) and
+    the (R, S) per-sequence AUC differences, variant - reference in AUC points, on ``split`` (the
+    ``synth_ir_test`` split of the benchmark at ``root``) with the default decoding (``rule`` None) or ``rule``.
+
+    Raises:
+        ConfigError: no common seed, a requested seed without a record, a record without ``split`` scores.
+        DataError: a result file is missing or malformed, or a folder's scores differ from its record's.
+    """
+    references = {record["seed"]: record for record in load_records(reference, budget)}
+    records = {record["seed"]: record for record in load_records(variant, budget) if record["seed"] in references}
+    missing = sorted(set(seeds) - set(records))
+    if missing:
+        raise ConfigError(f"--seeds: no pair of {variant.name} and {reference.name} records with this budget "
+                          f"for seed {', '.join(map(str, missing))}")
+    chosen = sorted(set(seeds) if seeds else set(records))
+    if not chosen:
+        raise ConfigError(f"no seed with records of both {variant.name} and {reference.name} with this budget")
+    sequences = load_split("synth_ir_test", root)
+    rows = []
+    for seed in chosen:
+        pair = {"reference": (reference, references[seed]), "variant": (variant, records[seed])}
+        report = evaluate_trackers(sequences, {name: results_folder(v, r, out_root, rule, split)
+                                               for name, (v, r) in pair.items()}, baseline="reference")
+        for name, (v, record) in pair.items():
+            scored, stored = 100.0 * report.trackers[name].overall.auc, _scored_auc(record, rule, split)
+            if abs(scored - stored) > _TOLERANCE:
+                raise DataError(f"{results_folder(v, record, out_root, rule, split)}: its results score "
+                                f"{scored:.4f} AUC, {record_path(v, seed, budget).name} says {stored:.4f}")
+        rows.append(100.0 * report.auc_differences("variant"))
+    return chosen, np.stack(rows)
+
+
+def _interval(bounds: tuple[float, float]) -> str:
+    return f"{bounds[0]:+.1f} to {bounds[1]:+.1f}"
+
+
+def bootstrap_table(variant: Variant, reference: Variant, budget: Budget, rules: Sequence[DecodingRule | None],
+                    roots: dict[str, Path], out_root: Path, seeds: Sequence[int] = (), resamples: int = 10000,
+                    level: float = 0.95, threshold: float = 5.0) -> str:
+    """Markdown table: for each decoding rule (``None``: the study's default) and split of ``roots`` (``test``
+    and/or ``holdout`` -> benchmark folder), the paired ΔAUC of ``variant`` over ``reference``, its bootstrap
+    intervals and the share of sequence resamples at or above ``threshold`` points."""
+    rows = []
+    for rule in rules:
+        for split, root in roots.items():
+            used, diffs = paired_differences(variant, reference, budget, split, rule, out_root, root, seeds)
+            result: BootstrapInterval = paired_bootstrap(diffs, resamples, level, thresholds=(threshold,))
+            rows.append([DEFAULT_LABEL if rule is None else rule.label, SPLIT_LABELS[split],
+                         ",".join(map(str, used)), str(result.num_sequences), f"{result.mean:+.1f}",
+                         _interval(result.sequences), _interval(result.seeds_and_sequences),
+                         f"{100.0 * result.share_at_least[threshold]:.1f} %"])
+    if not rows:
+        raise ConfigError("nothing to bootstrap: give at least one rule and one split")
+    percent = f"{100.0 * level:g} %"
+    header = ["checkpoint and decoding", "split", "seeds", "sequences", f"ΔAUC {variant.label} - {reference.label}",
+              f"{percent} interval, sequences resampled", f"{percent} interval, seeds and sequences resampled",
+              f"resamples >= {threshold:+g}"]
+    return markdown_table(header, rows)

@@ -1,0 +1,141 @@
+"""Paired bootstrap intervals: the statistic on hand-made differences, and the study's reading of its runs."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import write_fake_results, write_tiny_dataset
+from lib.registry import REPO_ROOT
+from lib.study import reproduce
+from lib.study.bootstrap import bootstrap_table, paired_differences
+from lib.study.reproduce import DECODING_RULES, Budget, record_path, results_folder
+from lib.study.studies import get_study
+from lib.test.analysis.bootstrap import paired_bootstrap
+from lib.test.analysis.report import evaluate_trackers
+from lib.test.evaluation.datasets import get_dataset
+from lib.utils.errors import ConfigError, DataError
+
+
+def test_constant_differences_give_a_point_interval_and_the_threshold_share() -> None:
+    result = paired_bootstrap(np.full((3, 20), 2.5), resamples=500, thresholds=(2.5, 3.0))
+    assert result.mean == pytest.approx(2.5)
+    assert result.sequences == pytest.approx((2.5, 2.5)) and result.seeds_and_sequences == pytest.approx((2.5, 2.5))
+    assert result.share_at_least == {2.5: 1.0, 3.0: 0.0}
+    assert (result.runs, result.num_sequences, result.resamples) == (3, 20, 500)
+
+
+def test_seed_variation_shows_only_when_the_runs_are_resampled() -> None:
+    # run 0 is 0 on every sequence, run 1 is 2: resampling sequences cannot move the mean of the two runs, while
+    # resampling runs gives both runs twice in half of the draws, so the 95 % interval reaches 0 and 2
+    result = paired_bootstrap(np.array([[0.0] * 10, [2.0] * 10]), resamples=4000, seed=3)
+    assert result.mean == pytest.approx(1.0) and result.sequences == pytest.approx((1.0, 1.0))
+    assert result.seeds_and_sequences == pytest.approx((0.0, 2.0))
+
+
+def test_the_sequence_interval_has_the_width_of_the_standard_error_and_is_deterministic() -> None:
+    diffs = np.random.default_rng(0).normal(1.0, 4.0, size=(1, 400))
+    result = paired_bootstrap(diffs, resamples=4000, seed=1)
+    low, high = result.sequences
+    standard_error = diffs.std() / np.sqrt(diffs.size)
+    assert low < diffs.mean() < high
+    assert high - low == pytest.approx(2 * 1.96 * standard_error, rel=0.1)
+    assert paired_bootstrap(diffs, resamples=4000, seed=1) == result
+    assert paired_bootstrap(diffs, resamples=4000, seed=2).sequences != result.sequences
+
+
+@pytest.mark.parametrize("diffs, resamples, level", [
+    (np.zeros(5), 100, 0.95), (np.zeros((2, 1)), 100, 0.95), (np.array([[0.0, np.nan]]), 100, 0.95),
+    (np.zeros((1, 4)), 0, 0.95), (np.zeros((1, 4)), 100, 1.0)])
+def test_bad_input_is_refused(diffs: np.ndarray, resamples: int, level: float) -> None:
+    with pytest.raises(ValueError):
+        paired_bootstrap(diffs, resamples=resamples, level=level)
+
+
+# ---------------------------------------------------------------- reading a study's runs
+@pytest.fixture()
+def study_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict:
+    """Records of OSTrack and CMRTrack (main study, default budget) for seeds 0 and 1, the ``last_epoch`` rule
+    scored for seed 0, and their result folders on a 3-sequence test split: OSTrack's boxes are exact, CMRTrack's
+    shifted by 2 px (seed 0) and 4 px (seed 1), by 6 px for the rule."""
+    monkeypatch.setattr(reproduce, "RESULTS_DIR", tmp_path / "results")
+    root = write_tiny_dataset(tmp_path / "synth_ir", {"test": 3}, num_frames=10)
+    sequences = get_dataset("synth_ir_test", root=root)
+    baseline, full = get_study("main")
+    out = tmp_path / "out"
+    shifts = {("ostrack", 0): 0.0, ("ostrack", 1): 0.0, ("cmrtrack", 0): 2.0, ("cmrtrack", 1): 4.0}
+    for (name, seed), shift in shifts.items():
+        variant = baseline if name == "ostrack" else full
+        record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(Budget()),
+                  "chosen_epoch": 10}
+        folder = results_folder(variant, {**record, "test": {}}, out, None, "test")
+        record["test"] = {"auc": _auc(write_fake_results(folder, sequences, shift), sequences)}
+        if seed == 0:
+            rule = DECODING_RULES["last_epoch"]
+            record["rules"] = {rule.name: {"options": [], "epoch": 12, "test": {}}}
+            folder = results_folder(variant, record, out, rule, "test")
+            record["rules"][rule.name]["test"]["auc"] = _auc(
+                write_fake_results(folder, sequences, 0.0 if name == "ostrack" else 6.0), sequences)
+        path = record_path(variant, seed)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(record))
+    return {"root": root, "out": out, "sequences": sequences, "baseline": baseline, "full": full}
+
+
+def _auc(folder: Path, sequences: list) -> float:
+    return 100.0 * evaluate_trackers(sequences, {"t": folder}).trackers["t"].overall.auc
+
+
+def _per_sequence_auc(folder: Path, sequences: list) -> np.ndarray:
+    report = evaluate_trackers(sequences, {"t": folder})
+    return np.array([100.0 * report.trackers["t"].sequences[s.name].auc for s in sequences])
+
+
+def test_paired_differences_are_the_per_sequence_auc_gaps_of_each_seed(study_runs: dict) -> None:
+    env = study_runs
+    seeds, diffs = paired_differences(env["full"], env["baseline"], Budget(), "test", None, env["out"], env["root"])
+    assert seeds == [0, 1] and diffs.shape == (2, 3)
+    for row, seed in zip(diffs, seeds):
+        records = [json.loads(record_path(v, seed).read_text()) for v in (env["full"], env["baseline"])]
+        own, base = (_per_sequence_auc(results_folder(v, r, env["out"], None, "test"), env["sequences"])
+                     for v, r in zip((env["full"], env["baseline"]), records))
+        np.testing.assert_allclose(row, own - base)
+        assert row.mean() == pytest.approx(records[0]["test"]["auc"] - records[1]["test"]["auc"])
+    assert np.all(diffs[1] < diffs[0]) and np.all(diffs < 0)  # 4 px off is worse than 2 px off
+    rule = DECODING_RULES["last_epoch"]
+    seeds, rule_diffs = paired_differences(env["full"], env["baseline"], Budget(), "test", rule, env["out"],
+                                           env["root"], seeds=[0])
+    assert seeds == [0] and np.all(rule_diffs < diffs[1])  # the rule's folders (6 px), not the default's
+    table = bootstrap_table(env["full"], env["baseline"], Budget(), [None], {"test": env["root"]}, env["out"],
+                            resamples=200)
+    assert "| test split" in table and "| 0,1 " in table and f"{diffs.mean():+.1f}" in table
+
+
+def test_a_folder_that_does_not_give_its_records_score_or_a_missing_seed_is_refused(study_runs: dict) -> None:
+    env = study_runs
+    args = (env["full"], env["baseline"], Budget(), "test")
+    with pytest.raises(ConfigError, match="for seed 2"):
+        paired_differences(*args, None, env["out"], env["root"], seeds=[0, 2])
+    with pytest.raises(ConfigError, match="no holdout scores with the default decoding"):
+        paired_differences(env["full"], env["baseline"], Budget(), "holdout", None, env["out"], env["root"])
+    with pytest.raises(ConfigError, match="rule 'last_epoch'"):
+        paired_differences(*args, DECODING_RULES["last_epoch"], env["out"], env["root"], seeds=[1])
+    path = record_path(env["full"], 1)
+    record = json.loads(path.read_text())
+    record["test"]["auc"] += 0.5
+    path.write_text(json.dumps(record))
+    with pytest.raises(DataError, match="cmrtrack__seed1.json says"):
+        paired_differences(*args, None, env["out"], env["root"])
+
+
+def test_the_command_refuses_an_unknown_rule_with_one_line() -> None:
+    done = subprocess.run([sys.executable, str(REPO_ROOT / "tracking" / "study_bootstrap.py"), "--study", "main",
+                           "--variant", "cmrtrack", "--rules", "default,best"],
+                          capture_output=True, text=True, cwd=REPO_ROOT, timeout=120)
+    assert done.returncode != 0 and done.stdout == ""
+    assert done.stderr.strip().count("\n") == 0 and "--rules: unknown rule 'best'" in done.stderr

@@ -1,0 +1,76 @@
+"""How far can a study's ΔAUC be trusted? Paired bootstrap intervals over the sequences and seeds of its runs.
+
+    python tracking/study_bootstrap.py --study search_factor --variant cmrtrack_sf6 [--reference ostrack_sf6]
+        [--epochs 24 --eval_every 2] [--rules default,large_val,last_epoch] [--seeds 0,1,2]
+        [--holdout data/synth_ir_holdout] [--resamples 10000] [--level 0.95] [--threshold 5]
+
+Reads the result files of the study's runs (under ``--out``, where ``tracking/reproduce.py`` tracked them; a fresh
+clone does not have them), checks that they give the scores of the runs' records, and prints, per decoding rule
+and split, the paired ΔAUC with bootstrap intervals (lib/study/bootstrap.py) and the share of resamples at or
+above ``--threshold`` points (the issue's bar is +5).
+"""
+import argparse
+from pathlib import Path
+
+import _init_paths  # noqa: F401
+
+from lib.registry import REPO_ROOT
+from lib.study.bootstrap import bootstrap_table
+from lib.study.reproduce import DECODING_RULES, Budget, reference_variant
+from lib.study.studies import STUDIES, get_study
+from lib.train.admin.environment import env_settings
+from lib.utils.errors import ConfigError, run_cli
+
+
+def parse_args() -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--study", required=True, choices=sorted(STUDIES))
+    parser.add_argument("--variant", required=True, help="the row to compare, e.g. cmrtrack_sf6")
+    parser.add_argument("--reference", default=None, help="the row it is compared with (default: the study's)")
+    defaults = Budget()
+    parser.add_argument("--epochs", type=int, default=defaults.epochs)
+    parser.add_argument("--samples_per_epoch", type=int, default=defaults.samples_per_epoch)
+    parser.add_argument("--eval_every", type=int, default=defaults.eval_every)
+    parser.add_argument("--rules", default="default",
+                        help=f"comma-separated: default (the study's choice) and/or {', '.join(DECODING_RULES)}")
+    parser.add_argument("--seeds", default="", help="comma-separated seeds (default: every seed both rows have)")
+    parser.add_argument("--out", default=str(REPO_ROOT / "output" / "study"), help="the study's --out")
+    parser.add_argument("--data", default=None, help="synthetic benchmark folder (default: env synth_ir_dir)")
+    parser.add_argument("--holdout", default=None, help="held-out benchmark folder: also bootstrap its scores")
+    parser.add_argument("--resamples", type=int, default=10000)
+    parser.add_argument("--level", type=float, default=0.95, help="coverage of the intervals")
+    parser.add_argument("--threshold", type=float, default=5.0, help="report the share of resamples >= this ΔAUC")
+    return parser.parse_args()
+
+
+def main() -> int:
+    args = parse_args()
+    variants = {variant.name: variant for variant in get_study(args.study)}
+    reference_name = args.reference or reference_variant(args.study).name
+    for option, name in (("--variant", args.variant), ("--reference", reference_name)):
+        if name not in variants:
+            raise ConfigError(f"{option}: {name!r} not in study {args.study!r} ({', '.join(variants)})")
+    rules = []
+    for name in (n.strip() for n in args.rules.split(",") if n.strip()):
+        if name != "default" and name not in DECODING_RULES:
+            raise ConfigError(f"--rules: unknown rule {name!r} (known: default, {', '.join(DECODING_RULES)})")
+        rules.append(None if name == "default" else DECODING_RULES[name])
+    try:
+        seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
+    except ValueError as err:
+        raise ConfigError(f"--seeds: expected comma-separated integers, got {args.seeds!r}") from err
+    roots = {"test": Path(args.data).resolve() if args.data else env_settings().synth_ir_dir}
+    if args.holdout:
+        roots["holdout"] = Path(args.holdout).resolve()
+    budget = Budget(args.epochs, args.samples_per_epoch, args.eval_every)
+    try:
+        table = bootstrap_table(variants[args.variant], variants[reference_name], budget, rules, roots,
+                                Path(args.out).resolve(), seeds, args.resamples, args.level, args.threshold)
+    except ValueError as err:
+        raise ConfigError(f"--resamples/--level: {err}") from err
+    print(table)
+    return 0
+
+
+if __name__ == "__main__":
+    run_cli(main)
