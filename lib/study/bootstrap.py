@@ -73,7 +73,7 @@ def _interval(bounds: tuple[float, float]) -> str:
 def bootstrap_table(variant: Variant, reference: Variant, budget: Budget, rules: Sequence[DecodingRule | None],
                     roots: dict[str, Path], out_root: Path, seeds: Sequence[int] = (), resamples: int = 10000,
                     level: float = 0.95, threshold: float = 5.0) -> str:
-    """Markdown table: for each decoding rule (``None``: the study's default) and split of ``roots`` (``test``
+    """A title line and a markdown table: for each decoding rule (``None``: the study's default) and split of ``roots`` (``test``
     and/or ``holdout`` -> benchmark folder), the paired ΔAUC of ``variant`` over ``reference``, its bootstrap
     intervals and the share of sequence resamples at or above ``threshold`` points."""
     rows = []
@@ -88,7 +88,8 @@ def bootstrap_table(variant: Variant, reference: Variant, budget: Budget, rules:
     if not rows:
         raise ConfigError("nothing to bootstrap: give at least one rule and one split")
     percent = f"{100.0 * level:g} %"
-    header = ["checkpoint and decoding", "split", "seeds", "sequences", f"ΔAUC {variant.label} - {reference.label}",
+    header = ["checkpoint and decoding", "split", "seeds", "sequences", "ΔAUC",
               f"{percent} interval, sequences resampled", f"{percent} interval, seeds and sequences resampled",
-              f"resamples >= {threshold:+g}"]
-    return markdown_table(header, rows)
+              f"sequence resamples >= {threshold:+g}"]
+    title = f"ΔAUC = {variant.label} - {reference.label} (paired by seed), {resamples} resamples"
+    return f"{title}\n\n{markdown_table(header, rows)}"
