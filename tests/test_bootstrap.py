@@ -32,21 +32,24 @@ def test_constant_differences_give_a_point_interval_and_the_threshold_share() ->
 
 def test_seed_variation_shows_only_when_the_runs_are_resampled() -> None:
     # run 0 is 0 on every sequence, run 1 is 2: resampling sequences cannot move the mean of the two runs, while
-    # resampling runs gives both runs twice in half of the draws, so the 95 % interval reaches 0 and 2
-    result = paired_bootstrap(np.array([[0.0] * 10, [2.0] * 10]), resamples=4000, seed=3)
+    # resampling the runs draws run 0 twice in a quarter of the draws (mean 0) and run 1 twice in another quarter
+    # (mean 2), so the 95 % interval reaches 0 and 2
+    result = paired_bootstrap(np.array([[0.0] * 10, [2.0] * 10]), resamples=4000, rng_seed=3)
     assert result.mean == pytest.approx(1.0) and result.sequences == pytest.approx((1.0, 1.0))
     assert result.seeds_and_sequences == pytest.approx((0.0, 2.0))
+    one_run = paired_bootstrap(np.array([[0.0, 2.0, 4.0]]), resamples=100)
+    assert one_run.seeds_and_sequences is None and one_run.sequences[0] < one_run.sequences[1]
 
 
 def test_the_sequence_interval_has_the_width_of_the_standard_error_and_is_deterministic() -> None:
     diffs = np.random.default_rng(0).normal(1.0, 4.0, size=(1, 400))
-    result = paired_bootstrap(diffs, resamples=4000, seed=1)
+    result = paired_bootstrap(diffs, resamples=4000, rng_seed=1)
     low, high = result.sequences
     standard_error = diffs.std() / np.sqrt(diffs.size)
     assert low < diffs.mean() < high
     assert high - low == pytest.approx(2 * 1.96 * standard_error, rel=0.1)
-    assert paired_bootstrap(diffs, resamples=4000, seed=1) == result
-    assert paired_bootstrap(diffs, resamples=4000, seed=2).sequences != result.sequences
+    assert paired_bootstrap(diffs, resamples=4000, rng_seed=1) == result
+    assert paired_bootstrap(diffs, resamples=4000, rng_seed=2).sequences != result.sequences
 
 
 @pytest.mark.parametrize("diffs, resamples, level", [
@@ -61,11 +64,14 @@ def test_bad_input_is_refused(diffs: np.ndarray, resamples: int, level: float) -
 @pytest.fixture()
 def study_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict:
     """Records of OSTrack and CMRTrack (main study, default budget) for seeds 0 and 1, the ``last_epoch`` rule
-    scored for seed 0, and their result folders on a 3-sequence test split: OSTrack's boxes are exact, CMRTrack's
-    shifted by 2 px (seed 0) and 4 px (seed 1), by 6 px for the rule."""
+    scored for seed 0, and their result folders on a 3-sequence test split and a 4-sequence held-out set:
+    OSTrack's boxes are exact, CMRTrack's shifted by 2 px (seed 0) and 4 px (seed 1), by 6 px for the rule, by
+    twice as much on the held-out set."""
     monkeypatch.setattr(reproduce, "RESULTS_DIR", tmp_path / "results")
     root = write_tiny_dataset(tmp_path / "synth_ir", {"test": 3}, num_frames=10)
+    holdout = write_tiny_dataset(tmp_path / "holdout", {"test": 4}, num_frames=10)
     sequences = get_dataset("synth_ir_test", root=root)
+    held_out = get_dataset("synth_ir_test", root=holdout)
     baseline, full = get_study("main")
     out = tmp_path / "out"
     shifts = {("ostrack", 0): 0.0, ("ostrack", 1): 0.0, ("cmrtrack", 0): 2.0, ("cmrtrack", 1): 4.0}
@@ -73,8 +79,9 @@ def study_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict:
         variant = baseline if name == "ostrack" else full
         record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(Budget()),
                   "chosen_epoch": 10}
-        folder = results_folder(variant, {**record, "test": {}}, out, None, "test")
-        record["test"] = {"auc": _auc(write_fake_results(folder, sequences, shift), sequences)}
+        for split, seqs, split_shift in (("test", sequences, shift), ("holdout", held_out, 2 * shift)):
+            folder = results_folder(variant, {**record, split: {}}, out, None, split)
+            record[split] = {"auc": _auc(write_fake_results(folder, seqs, split_shift), seqs)}
         if seed == 0:
             rule = DECODING_RULES["last_epoch"]
             record["rules"] = {rule.name: {"options": [], "epoch": 12, "test": {}}}
@@ -84,7 +91,8 @@ def study_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict:
         path = record_path(variant, seed)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(record))
-    return {"root": root, "out": out, "sequences": sequences, "baseline": baseline, "full": full}
+    return {"root": root, "holdout": holdout, "out": out, "sequences": sequences, "baseline": baseline,
+            "full": full}
 
 
 def _auc(folder: Path, sequences: list) -> float:
@@ -111,9 +119,16 @@ def test_paired_differences_are_the_per_sequence_auc_gaps_of_each_seed(study_run
     seeds, rule_diffs = paired_differences(env["full"], env["baseline"], Budget(), "test", rule, env["out"],
                                            env["root"], seeds=[0])
     assert seeds == [0] and np.all(rule_diffs < diffs[1])  # the rule's folders (6 px), not the default's
-    table = bootstrap_table(env["full"], env["baseline"], Budget(), [None], {"test": env["root"]}, env["out"],
-                            resamples=200)
-    assert "| test split" in table and "| 0,1 " in table and f"{diffs.mean():+.1f}" in table
+    seeds, held_out = paired_differences(env["full"], env["baseline"], Budget(), "holdout", None, env["out"],
+                                         env["holdout"])
+    assert seeds == [0, 1] and held_out.shape == (2, 4) and np.all(held_out.mean(axis=1) < diffs.mean(axis=1))
+    table = bootstrap_table(env["full"], env["baseline"], Budget(), [None],
+                            {"test": env["root"], "holdout": env["holdout"]}, env["out"], resamples=200)
+    assert "| test split" in table and "| held-out set" in table and "| 0,1 " in table
+    assert f"{diffs.mean():+.1f}" in table and f"{held_out.mean():+.1f}" in table
+    one_seed = bootstrap_table(env["full"], env["baseline"], Budget(), [rule], {"test": env["root"]}, env["out"],
+                               seeds=[0], resamples=200)
+    assert "- (one seed)" in one_seed and f"{rule_diffs.mean():+.1f}" in one_seed
 
 
 def test_a_folder_that_does_not_give_its_records_score_or_a_missing_seed_is_refused(study_runs: dict) -> None:
@@ -121,21 +136,41 @@ def test_a_folder_that_does_not_give_its_records_score_or_a_missing_seed_is_refu
     args = (env["full"], env["baseline"], Budget(), "test")
     with pytest.raises(ConfigError, match="for seed 2"):
         paired_differences(*args, None, env["out"], env["root"], seeds=[0, 2])
-    with pytest.raises(ConfigError, match="no holdout scores with the default decoding"):
+    with pytest.raises(ConfigError, match="no holdout scores with rule 'last_epoch'"):
+        paired_differences(env["full"], env["baseline"], Budget(), "holdout", DECODING_RULES["last_epoch"],
+                           env["out"], env["holdout"], seeds=[0])
+    with pytest.raises(DataError, match="ostrack__seed0.json says"):  # the held-out results, the test split's root
         paired_differences(env["full"], env["baseline"], Budget(), "holdout", None, env["out"], env["root"])
     with pytest.raises(ConfigError, match="rule 'last_epoch'"):
         paired_differences(*args, DECODING_RULES["last_epoch"], env["out"], env["root"], seeds=[1])
+    with pytest.raises(ConfigError, match="compared with itself"):
+        paired_differences(env["full"], env["full"], Budget(), "test", None, env["out"], env["root"])
+    with pytest.raises(ConfigError, match="no seed with records of both"):
+        paired_differences(get_study("ablation")[1], env["baseline"], Budget(), "test", None, env["out"], env["root"])
+    with pytest.raises(ConfigError, match="nothing to bootstrap"):
+        bootstrap_table(env["full"], env["baseline"], Budget(), [], {"test": env["root"]}, env["out"])
+    with pytest.raises(ValueError, match="resamples >= 1"):
+        bootstrap_table(env["full"], env["baseline"], Budget(), [None], {"test": env["root"]}, env["out"],
+                        resamples=0)
+    folder = results_folder(env["full"], json.loads(record_path(env["full"], 0).read_text()), env["out"], None, "test")
+    (folder / f"{env['sequences'][1].name}.txt").unlink()
+    with pytest.raises(DataError, match=f"{env['sequences'][1].name}.txt: result file not found"):
+        paired_differences(*args, None, env["out"], env["root"], seeds=[0])
     path = record_path(env["full"], 1)
     record = json.loads(path.read_text())
     record["test"]["auc"] += 0.5
     path.write_text(json.dumps(record))
     with pytest.raises(DataError, match="cmrtrack__seed1.json says"):
-        paired_differences(*args, None, env["out"], env["root"])
+        paired_differences(*args, None, env["out"], env["root"], seeds=[1])
 
 
-def test_the_command_refuses_an_unknown_rule_with_one_line() -> None:
+@pytest.mark.parametrize("options, message", [
+    (["--variant", "cmrtrack", "--rules", "default,best"], "--rules: unknown rule 'best'"),
+    (["--variant", "cmrtrack_sf6"], "--variant: 'cmrtrack_sf6' not in study 'main'"),
+    (["--variant", "cmrtrack", "--seeds", "0,x"], "--seeds: expected comma-separated integers"),
+    (["--variant", "cmrtrack", "--level", "95"], "--level in (0, 1)")])
+def test_the_command_refuses_bad_options_with_one_line(options: list[str], message: str) -> None:
     done = subprocess.run([sys.executable, str(REPO_ROOT / "tracking" / "study_bootstrap.py"), "--study", "main",
-                           "--variant", "cmrtrack", "--rules", "default,best"],
-                          capture_output=True, text=True, cwd=REPO_ROOT, timeout=120)
+                           *options], capture_output=True, text=True, cwd=REPO_ROOT, timeout=120)
     assert done.returncode != 0 and done.stdout == ""
-    assert done.stderr.strip().count("\n") == 0 and "--rules: unknown rule 'best'" in done.stderr
+    assert done.stderr.strip().count("\n") == 0 and message in done.stderr

@@ -6,8 +6,8 @@
 
 Reads the result files of the study's runs (under ``--out``, where ``tracking/reproduce.py`` tracked them; a fresh
 clone does not have them), checks that they give the scores of the runs' records, and prints, per decoding rule
-and split, the paired ΔAUC with bootstrap intervals (lib/study/bootstrap.py) and the share of resamples at or
-above ``--threshold`` points (the issue's bar is +5).
+and split, the paired ΔAUC with bootstrap intervals (lib/study/bootstrap.py) and the share of sequence
+resamples at or above ``--threshold`` points (the issue's bar is +5).
 """
 import argparse
 from pathlib import Path
@@ -39,7 +39,8 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--holdout", default=None, help="held-out benchmark folder: also bootstrap its scores")
     parser.add_argument("--resamples", type=int, default=10000)
     parser.add_argument("--level", type=float, default=0.95, help="coverage of the intervals")
-    parser.add_argument("--threshold", type=float, default=5.0, help="report the share of resamples >= this ΔAUC")
+    parser.add_argument("--threshold", type=float, default=5.0,
+                        help="report the share of sequence resamples >= this ΔAUC")
     return parser.parse_args()
 
 
@@ -50,6 +51,8 @@ def main() -> int:
     for option, name in (("--variant", args.variant), ("--reference", reference_name)):
         if name not in variants:
             raise ConfigError(f"{option}: {name!r} not in study {args.study!r} ({', '.join(variants)})")
+    if args.resamples < 1 or not 0.0 < args.level < 1.0:
+        raise ConfigError(f"--resamples must be >= 1 and --level in (0, 1), got {args.resamples} and {args.level}")
     rules = []
     for name in (n.strip() for n in args.rules.split(",") if n.strip()):
         if name != "default" and name not in DECODING_RULES:
@@ -63,12 +66,8 @@ def main() -> int:
     if args.holdout:
         roots["holdout"] = Path(args.holdout).resolve()
     budget = Budget(args.epochs, args.samples_per_epoch, args.eval_every)
-    try:
-        table = bootstrap_table(variants[args.variant], variants[reference_name], budget, rules, roots,
-                                Path(args.out).resolve(), seeds, args.resamples, args.level, args.threshold)
-    except ValueError as err:
-        raise ConfigError(f"--resamples/--level: {err}") from err
-    print(table)
+    print(bootstrap_table(variants[args.variant], variants[reference_name], budget, rules, roots,
+                          Path(args.out).resolve(), seeds, args.resamples, args.level, args.threshold))
     return 0
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from lib.study.pipeline import load_split
 from lib.study.reproduce import Budget, DecodingRule, load_records, record_path, results_folder
 from lib.study.studies import Variant
-from lib.test.analysis.bootstrap import BootstrapInterval, paired_bootstrap
+from lib.test.analysis.bootstrap import check_bootstrap_options, paired_bootstrap
 from lib.test.analysis.report import evaluate_trackers, markdown_table
 from lib.utils.errors import ConfigError, DataError
 
@@ -39,9 +39,12 @@ def paired_differences(variant: Variant, reference: Variant, budget: Budget, spl
     ``synth_ir_test`` split of the benchmark at ``root``) with the default decoding (``rule`` None) or ``rule``.
 
     Raises:
-        ConfigError: no common seed, a requested seed without a record, a record without ``split`` scores.
+        ConfigError: ``variant`` is ``reference``; no common seed, a requested seed without a record, a record
+            without ``split`` scores.
         DataError: a result file is missing or malformed, or a folder's scores differ from its record's.
     """
+    if variant.name == reference.name:
+        raise ConfigError(f"{variant.name} is compared with itself: give another reference")
     references = {record["seed"]: record for record in load_records(reference, budget)}
     records = {record["seed"]: record for record in load_records(variant, budget) if record["seed"] in references}
     missing = sorted(set(seeds) - set(records))
@@ -54,39 +57,45 @@ def paired_differences(variant: Variant, reference: Variant, budget: Budget, spl
     sequences = load_split("synth_ir_test", root)
     rows = []
     for seed in chosen:
-        pair = {"reference": (reference, references[seed]), "variant": (variant, records[seed])}
-        report = evaluate_trackers(sequences, {name: results_folder(v, r, out_root, rule, split)
-                                               for name, (v, r) in pair.items()}, baseline="reference")
-        for name, (v, record) in pair.items():
-            scored, stored = 100.0 * report.trackers[name].overall.auc, _scored_auc(record, rule, split)
+        pair = ((reference, references[seed]), (variant, records[seed]))
+        folders = {v.name: results_folder(v, record, out_root, rule, split) for v, record in pair}
+        report = evaluate_trackers(sequences, folders, baseline=reference.name)
+        for v, record in pair:
+            scored, stored = 100.0 * report.trackers[v.name].overall.auc, _scored_auc(record, rule, split)
             if abs(scored - stored) > _TOLERANCE:
-                raise DataError(f"{results_folder(v, record, out_root, rule, split)}: its results score "
-                                f"{scored:.4f} AUC, {record_path(v, seed, budget).name} says {stored:.4f}")
-        rows.append(100.0 * report.auc_differences("variant"))
+                raise DataError(f"{folders[v.name]}: its results score {scored:.4f} AUC, "
+                                f"{record_path(v, seed, budget).name} says {stored:.4f}")
+        rows.append(100.0 * report.auc_differences(variant.name))
     return chosen, np.stack(rows)
 
 
-def _interval(bounds: tuple[float, float]) -> str:
-    return f"{bounds[0]:+.1f} to {bounds[1]:+.1f}"
+def _interval(bounds: tuple[float, float] | None) -> str:
+    return "- (one seed)" if bounds is None else f"{bounds[0]:+.1f} to {bounds[1]:+.1f}"
 
 
 def bootstrap_table(variant: Variant, reference: Variant, budget: Budget, rules: Sequence[DecodingRule | None],
                     roots: dict[str, Path], out_root: Path, seeds: Sequence[int] = (), resamples: int = 10000,
                     level: float = 0.95, threshold: float = 5.0) -> str:
-    """A title line and a markdown table: for each decoding rule (``None``: the study's default) and split of ``roots`` (``test``
-    and/or ``holdout`` -> benchmark folder), the paired ΔAUC of ``variant`` over ``reference``, its bootstrap
-    intervals and the share of sequence resamples at or above ``threshold`` points."""
+    """A title line and a markdown table: for each decoding rule (``None``: the study's default) and split of
+    ``roots`` (``test`` and/or ``holdout`` -> benchmark folder), the paired ΔAUC of ``variant`` over
+    ``reference``, its bootstrap intervals and the share of sequence resamples at or above ``threshold`` points.
+
+    Raises:
+        ConfigError: nothing to do (no rule or no split), and as :func:`paired_differences`.
+        ValueError: ``resamples`` < 1 or ``level`` outside (0, 1), before anything is read.
+    """
+    check_bootstrap_options(resamples, level)
+    if not rules or not roots:
+        raise ConfigError("nothing to bootstrap: give at least one rule and one split")
     rows = []
     for rule in rules:
         for split, root in roots.items():
             used, diffs = paired_differences(variant, reference, budget, split, rule, out_root, root, seeds)
-            result: BootstrapInterval = paired_bootstrap(diffs, resamples, level, thresholds=(threshold,))
+            result = paired_bootstrap(diffs, resamples, level, thresholds=(threshold,))
             rows.append([DEFAULT_LABEL if rule is None else rule.label, SPLIT_LABELS[split],
                          ",".join(map(str, used)), str(result.num_sequences), f"{result.mean:+.1f}",
                          _interval(result.sequences), _interval(result.seeds_and_sequences),
                          f"{100.0 * result.share_at_least[threshold]:.1f} %"])
-    if not rows:
-        raise ConfigError("nothing to bootstrap: give at least one rule and one split")
     percent = f"{100.0 * level:g} %"
     header = ["checkpoint and decoding", "split", "seeds", "sequences", "ΔAUC",
               f"{percent} interval, sequences resampled", f"{percent} interval, seeds and sequences resampled",

@@ -17,13 +17,14 @@ import numpy as np
 
 
 @dataclass(frozen=True)
-class BootstrapInterval:
+class BootstrapResult:
     """The paired ΔAUC and its bootstrap intervals, in the units of the differences given.
 
     Attributes:
         mean: mean over runs of the mean over sequences.
         sequences: (low, high) with the sequences resampled.
-        seeds_and_sequences: (low, high) with the runs and the sequences resampled.
+        seeds_and_sequences: (low, high) with the runs and the sequences resampled; None with one run, where it
+            would only repeat ``sequences``.
         share_at_least: ``{threshold: share of the sequence resamples whose ΔAUC is >= threshold}``.
         level: coverage of the intervals, e.g. 0.95.
         resamples: number of bootstrap draws.
@@ -33,7 +34,7 @@ class BootstrapInterval:
 
     mean: float
     sequences: tuple[float, float]
-    seeds_and_sequences: tuple[float, float]
+    seeds_and_sequences: tuple[float, float] | None
     share_at_least: dict[float, float]
     level: float
     resamples: int
@@ -41,10 +42,16 @@ class BootstrapInterval:
     num_sequences: int
 
 
-def paired_bootstrap(differences: np.ndarray, resamples: int = 10000, level: float = 0.95, seed: int = 0,
-                     thresholds: tuple[float, ...] = ()) -> BootstrapInterval:
+def check_bootstrap_options(resamples: int, level: float) -> None:
+    """Raise ValueError unless ``resamples`` >= 1 and 0 < ``level`` < 1."""
+    if resamples < 1 or not 0.0 < level < 1.0:
+        raise ValueError(f"need resamples >= 1 and 0 < level < 1, got {resamples} and {level}")
+
+
+def paired_bootstrap(differences: np.ndarray, resamples: int = 10000, level: float = 0.95, rng_seed: int = 0,
+                     thresholds: tuple[float, ...] = ()) -> BootstrapResult:
     """Bootstrap the mean of ``differences`` (R, S): row ``r`` holds run ``r``'s per-sequence differences
-    (tracker - baseline), the columns are the same sequences in every row. Deterministic under ``seed``.
+    (tracker - baseline), the columns are the same sequences in every row. Deterministic under ``rng_seed``.
 
     Raises:
         ValueError: ``differences`` is not a finite (R, S) array with R >= 1 and S >= 2, ``resamples`` < 1 or
@@ -54,19 +61,20 @@ def paired_bootstrap(differences: np.ndarray, resamples: int = 10000, level: flo
     if diffs.ndim != 2 or diffs.shape[0] < 1 or diffs.shape[1] < 2 or not np.all(np.isfinite(diffs)):
         raise ValueError(f"differences must be a finite (runs, sequences) array with >= 2 sequences, "
                          f"got shape {diffs.shape}")
-    if resamples < 1 or not 0.0 < level < 1.0:
-        raise ValueError(f"need resamples >= 1 and 0 < level < 1, got {resamples} and {level}")
+    check_bootstrap_options(resamples, level)
     runs, num_sequences = diffs.shape
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(rng_seed)
     sequence_draws = rng.integers(0, num_sequences, size=(resamples, num_sequences))
     per_run = diffs[:, sequence_draws].mean(axis=2).T  # (resamples, runs)
     over_sequences = per_run.mean(axis=1)
-    run_draws = rng.integers(0, runs, size=(resamples, runs))
-    over_both = np.take_along_axis(per_run, run_draws, axis=1).mean(axis=1)
     quantiles = ((1.0 - level) / 2.0, (1.0 + level) / 2.0)
-    return BootstrapInterval(
+    over_both = None
+    if runs > 1:
+        run_draws = rng.integers(0, runs, size=(resamples, runs))
+        over_both = np.take_along_axis(per_run, run_draws, axis=1).mean(axis=1)
+    return BootstrapResult(
         mean=float(diffs.mean()),
         sequences=tuple(float(q) for q in np.quantile(over_sequences, quantiles)),
-        seeds_and_sequences=tuple(float(q) for q in np.quantile(over_both, quantiles)),
+        seeds_and_sequences=None if over_both is None else tuple(float(q) for q in np.quantile(over_both, quantiles)),
         share_at_least={t: float(np.mean(over_sequences >= t)) for t in thresholds},
         level=level, resamples=resamples, runs=runs, num_sequences=num_sequences)
