@@ -5,10 +5,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
 from lib.synthetic import FrameRange, generate_dataset, iter_sequence, simulate_sequence
+from lib.synthetic.montage import make_montage
 from lib.synthetic.stats import CHECKS, compute_statistics, read_dataset
 from lib.synthetic.writer import CONFIG_FILE
 from lib.test.evaluation.datasets import get_dataset
@@ -145,3 +147,13 @@ def test_resume_keeps_complete_and_replaces_incomplete(small_set: Path, tmp_path
 def test_read_dataset_one_split(small_set: Path) -> None:
     labels, attributes = read_dataset(small_set / "train")
     assert len(labels) == 2 and len(attributes) == 2
+
+
+def test_the_montage_is_written_whole_as_a_png_grid(tmp_path: Path) -> None:
+    path = make_montage(tmp_path / "docs" / "montage.png", picks=((0, 3), (1, 5), (2, 1)),
+                        frames=FrameRange(8, 8), columns=2, scale=0.25)
+    image = cv2.imread(str(path))
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert image.shape == (2 * 128, 2 * 160, 3)  # 640x512 frames at a quarter, 3 tiles padded to a 2x2 grid
+    assert not image[128:, 160:].any() and image[:128, :160].any()
+    assert sorted(p.name for p in path.parent.iterdir()) == ["montage.png"]

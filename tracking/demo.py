@@ -20,14 +20,12 @@ import _init_paths  # noqa: F401
 import torch
 
 from lib.registry import REPO_ROOT
-from lib.study.pipeline import Run, ensure_benchmark, load_split, track, train
+from lib.study.pipeline import BENCHMARK_FRAMES, BENCHMARK_SPLITS, Run, ensure_benchmark, load_split, track, train
 from lib.test.analysis.report import evaluate_trackers, write_report
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
 
 LOGGER = logging.getLogger("demo")
-SPLITS = {"train": 40, "val": 8, "test": 20}
-FRAMES = "150"
 EPOCHS = 6
 SAMPLES_PER_EPOCH = 2048
 SCRIPTS = ("ostrack", "cmrtrack")
@@ -69,7 +67,7 @@ def main() -> int:
     total = 2 + 2 * len(runs)
     started = time.perf_counter()
     step(1, total, f"synthetic benchmark at {data}")
-    ensure_benchmark(data, SPLITS, FRAMES, args.seed)
+    ensure_benchmark(data, BENCHMARK_SPLITS, BENCHMARK_FRAMES, args.seed)
     sequences = load_split("synth_ir_test", data)
     results = {}
     for k, run in enumerate(runs):

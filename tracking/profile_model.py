@@ -29,9 +29,8 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from lib.models.layers.attn import set_explicit_attention
 from lib.registry import get_script
+from lib.test.parameter import PRECISIONS
 from lib.utils.errors import ConfigError, run_cli
-
-DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16, "fp16": torch.float16}
 
 
 def model_inputs(model: nn.Module, template_size: int, search_size: int, device: torch.device,
@@ -95,7 +94,7 @@ def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--script", default="ostrack")
     parser.add_argument("--config", default="vitb_256")
-    parser.add_argument("--precision", nargs="+", default=["fp32"], choices=sorted(DTYPES))
+    parser.add_argument("--precision", nargs="+", default=["fp32"], choices=sorted(PRECISIONS))
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu", choices=["cpu", "cuda"])
     parser.add_argument("--runs", type=int, default=30)
     parser.add_argument("--warmup", type=int, default=5)
@@ -128,8 +127,8 @@ def main() -> int:
     print(f"MACs, conv/linear layers only: {layers / 1e9:.2f} G")
     forwards = {}
     for name in args.precision:
-        net = model if name == "fp32" else copy.deepcopy(model).to(DTYPES[name])
-        typed = model_inputs(net, *sizes, device, DTYPES[name])
+        net = model if name == "fp32" else copy.deepcopy(model).to(PRECISIONS[name])
+        typed = model_inputs(net, *sizes, device, PRECISIONS[name])
         forwards[name] = functools.partial(net, *typed)
     for name, latency in interleaved_latency_ms(forwards, device, args.runs, args.warmup).items():
         print(f"latency {name}: {latency:.1f} ms (median of {args.runs})")

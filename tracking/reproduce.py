@@ -21,13 +21,12 @@ from pathlib import Path
 import _init_paths  # noqa: F401
 
 from lib.registry import REPO_ROOT
-from lib.study.pipeline import ensure_benchmark
+from lib.study.pipeline import BENCHMARK_FRAMES, BENCHMARK_SPLITS, ensure_benchmark
 from lib.study.reproduce import DECODING_RULES, Budget, run_study, write_tables
 from lib.study.studies import STUDIES
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
 
-SPLITS = {"train": 40, "val": 8, "test": 20}
 HOLDOUT_SPLITS = {"test": 60}
 HOLDOUT_SEED = 1
 LARGE_VAL_SPLITS = {"val": 40}
@@ -76,13 +75,13 @@ def main() -> int:
     if needs_large_val and not args.large_val:
         raise ConfigError(f"--rules {', '.join(needs_large_val)}: needs --large_val DIR (a larger val benchmark)")
     data = Path(args.data).resolve() if args.data else env_settings().synth_ir_dir
-    ensure_benchmark(data, SPLITS, "150", seed=0)
+    ensure_benchmark(data, BENCHMARK_SPLITS, BENCHMARK_FRAMES, seed=0)
     holdout = Path(args.holdout).resolve() if args.holdout else None
     if holdout is not None:
-        ensure_benchmark(holdout, HOLDOUT_SPLITS, "150", seed=HOLDOUT_SEED)
+        ensure_benchmark(holdout, HOLDOUT_SPLITS, BENCHMARK_FRAMES, seed=HOLDOUT_SEED)
     large_val = Path(args.large_val).resolve() if args.large_val else None
     if large_val is not None:
-        ensure_benchmark(large_val, LARGE_VAL_SPLITS, "150", seed=LARGE_VAL_SEED)
+        ensure_benchmark(large_val, LARGE_VAL_SPLITS, BENCHMARK_FRAMES, seed=LARGE_VAL_SEED)
     logging.getLogger("lib.study").info("study %s, seeds %s", args.study, seeds)
     tables = run_study(args.study, seeds, budget, data, Path(args.out).resolve(), args.threads,
                        [v for v in args.variants.split(",") if v.strip()], holdout,

@@ -24,6 +24,10 @@ from lib.utils.antiuav_io import LABEL_FILE
 from lib.utils.errors import CmrError
 
 LOGGER = logging.getLogger("lib.study")
+BENCHMARK_SPLITS = {"train": 40, "val": 8, "test": 20}
+"""Sequences per split of the built-in synthetic benchmark that the demo and the study train and score on."""
+BENCHMARK_FRAMES = "150"
+"""Frames per sequence of the built-in benchmark (``make_synthetic.py --frames``)."""
 
 
 @dataclass(frozen=True)

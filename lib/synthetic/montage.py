@@ -9,6 +9,7 @@ import numpy as np
 from lib.synthetic.plan import FrameRange
 from lib.synthetic.render import SequenceRenderer
 from lib.synthetic.simulate import simulate_sequence
+from lib.utils.io import atomic_write
 
 BOX_COLOUR = (0, 200, 0)  # BGR
 
@@ -37,7 +38,8 @@ def make_montage(path: str | Path, seed: int = 0, split: str = "train",
         tiles.append(np.zeros_like(tiles[0]))
     rows = [np.concatenate(tiles[i:i + columns], axis=1) for i in range(0, len(tiles), columns)]
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(path), np.concatenate(rows, axis=0), [cv2.IMWRITE_PNG_COMPRESSION, 9]):
-        raise OSError(f"{path}: could not write the montage")
+    ok, png = cv2.imencode(".png", np.concatenate(rows, axis=0), [cv2.IMWRITE_PNG_COMPRESSION, 9])
+    if not ok:
+        raise OSError(f"{path}: could not encode the montage")
+    atomic_write(path, lambda f: f.write(png.tobytes()))
     return path

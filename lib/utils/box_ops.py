@@ -8,28 +8,15 @@ import torch
 
 
 def box_cxcywh_to_xyxy(box: torch.Tensor) -> torch.Tensor:
+    """(..., 4) ``cxcywh`` -> (..., 4) ``xyxy``, same units."""
     cx, cy, w, h = box.unbind(-1)
     return torch.stack([cx - 0.5 * w, cy - 0.5 * h, cx + 0.5 * w, cy + 0.5 * h], dim=-1)
 
 
-def box_xyxy_to_cxcywh(box: torch.Tensor) -> torch.Tensor:
-    x0, y0, x1, y1 = box.unbind(-1)
-    return torch.stack([(x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0], dim=-1)
-
-
 def box_xywh_to_xyxy(box: torch.Tensor) -> torch.Tensor:
+    """(..., 4) ``xywh`` -> (..., 4) ``xyxy``, same units."""
     x, y, w, h = box.unbind(-1)
     return torch.stack([x, y, x + w, y + h], dim=-1)
-
-
-def box_xywh_to_cxcywh(box: torch.Tensor) -> torch.Tensor:
-    x, y, w, h = box.unbind(-1)
-    return torch.stack([x + 0.5 * w, y + 0.5 * h, w, h], dim=-1)
-
-
-def box_cxcywh_to_xywh(box: torch.Tensor) -> torch.Tensor:
-    cx, cy, w, h = box.unbind(-1)
-    return torch.stack([cx - 0.5 * w, cy - 0.5 * h, w, h], dim=-1)
 
 
 def box_iou_pairwise(boxes1: torch.Tensor, boxes2: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -12,6 +12,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from lib.models.layers.head import conv_bn_relu
+
 
 class DifferenceMap(nn.Module):
     """``D_t = mean_c |X_t - X_{t-1}|`` on de-normalised [0, 1] pixels.
@@ -36,11 +38,6 @@ def resize_to_grid(maps: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     return F.interpolate(maps, size=size, mode="area")
 
 
-def _conv_bn_relu(in_channels: int, out_channels: int) -> nn.Sequential:
-    return nn.Sequential(nn.Conv2d(in_channels, out_channels, 3, padding=1, bias=False),
-                         nn.BatchNorm2d(out_channels), nn.ReLU(inplace=True))
-
-
 class MotionEvidenceEncoder(nn.Module):
     """``Phi``: two 3x3 conv + BatchNorm + ReLU blocks, a 1x1 conv to one channel, a sigmoid, resized.
 
@@ -58,8 +55,8 @@ class MotionEvidenceEncoder(nn.Module):
         if input_stride < 1:
             raise ValueError(f"MODEL.CMR.MOTION_INPUT_STRIDE must be at least 1, got {input_stride}")
         self.input_stride = input_stride
-        self.block1 = _conv_bn_relu(1, hidden)
-        self.block2 = _conv_bn_relu(hidden, hidden)
+        self.block1 = conv_bn_relu(1, hidden, bias=False)
+        self.block2 = conv_bn_relu(hidden, hidden, bias=False)
         self.predict = nn.Conv2d(hidden, 1, 1)
         self._folded: tuple[torch.Tensor, ...] = ()
         self._folded_key: tuple | None = None

@@ -18,10 +18,11 @@ _BRANCHES = ("ctr", "offset", "size")
 _OUT_CHANNELS = {"ctr": 1, "offset": 2, "size": 2}
 
 
-def conv_bn_relu(in_planes: int, out_planes: int) -> nn.Sequential:
-    """3x3 convolution (stride 1, padding 1, with bias), BatchNorm2d, ReLU."""
+def conv_bn_relu(in_planes: int, out_planes: int, bias: bool = True) -> nn.Sequential:
+    """3x3 convolution (stride 1, padding 1, with a bias unless ``bias`` is False), BatchNorm2d, ReLU; keys
+    ``0.*``, ``1.*`` in a state dict."""
     return nn.Sequential(
-        nn.Conv2d(in_planes, out_planes, kernel_size=3, stride=1, padding=1, bias=True),
+        nn.Conv2d(in_planes, out_planes, kernel_size=3, stride=1, padding=1, bias=bias),
         nn.BatchNorm2d(out_planes),
         nn.ReLU(inplace=True),
     )
