@@ -65,15 +65,19 @@ class ScriptSpec:
         return apply_cfg_options(cfg, options)
 
     def build_model(self, cfg: ConfigNode, training: bool) -> Any:
+        """The script's ``nn.Module`` for ``cfg``; with ``training``, drop path on and MODEL.PRETRAIN_FILE loaded."""
         return _resolve(self.model)(cfg, training)
 
     def actor_class(self) -> type:
+        """The actor (losses) class of the script."""
         return _resolve(self.actor)
 
     def tracker_class(self) -> type:
+        """The test-time tracker class of the script."""
         return _resolve(self.tracker)
 
     def parameters_fn(self) -> Any:
+        """The script's test-parameter function (lib/test/parameter/<script>.py)."""
         return _resolve(self.parameters)
 
 

@@ -101,6 +101,7 @@ class Budget:
 
 
 def record_path(variant: Variant, seed: int, budget: Budget = Budget()) -> Path:
+    """``docs/results/runs/<variant>__seed<k><budget suffix>.json``, the record of one run."""
     return RESULTS_DIR / "runs" / f"{variant.name}__seed{seed}{budget.suffix}.json"
 
 

@@ -62,6 +62,8 @@ class MotionEvidenceEncoder(nn.Module):
         self._folded_key: tuple | None = None
 
     def forward(self, diff: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
+        """``D_t`` (B, 1, Hx, Wx) in [0, 1] -> ``M_t`` (B, 1, *grid) in [0, 1]; in eval mode the BatchNorms are
+        folded into the convolutions (equal up to float rounding)."""
         if self.input_stride > 1:
             diff = F.avg_pool2d(diff, self.input_stride)
         if self.training:
@@ -121,6 +123,7 @@ class RawDifferenceMotion(nn.Module):
     """Motion-baseline ablation: ``M_t`` is ``D_t`` itself, resized to the grid and scaled to a peak of 1."""
 
     def forward(self, diff: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
+        """``D_t`` (B, 1, Hx, Wx) -> (B, 1, *grid), each map divided by its maximum."""
         resized = resize_to_grid(diff, grid)
         peak = resized.flatten(1).amax(dim=1).clamp(min=1e-6).view(-1, 1, 1, 1)
         return resized / peak

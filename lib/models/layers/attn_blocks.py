@@ -37,6 +37,7 @@ class Mlp(nn.Module):
         self.drop = nn.Dropout(drop)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(..., C) -> (..., C)."""
         return self.drop(self.fc2(self.drop(self.act(self.fc1(x)))))
 
 

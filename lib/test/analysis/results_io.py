@@ -109,9 +109,8 @@ def entries_to_arrays(entries: list[Any], source: str) -> tuple[np.ndarray, np.n
 
 
 def xyxy_to_xywh(boxes: np.ndarray, present: np.ndarray) -> np.ndarray:
-    """Corner boxes ``[x1, y1, x2, y2]`` to ``[x, y, w, h]`` with the toolkit's inclusive rule ``w = x2 - x1 + 1``.
-
-    Empty rows (``present`` False) stay zeros.
+    """(N, 4) corner boxes ``[x1, y1, x2, y2]`` to (N, 4) ``[x, y, w, h]`` with the toolkit's inclusive rule
+    ``w = x2 - x1 + 1``; ``present`` (N,) bool. Empty rows (``present`` False) stay zeros.
     """
     out = boxes.copy()
     out[present, 2:] = boxes[present, 2:] - boxes[present, :2] + 1.0
