@@ -78,7 +78,7 @@ def study_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict:
     for (name, seed), shift in shifts.items():
         variant = baseline if name == "ostrack" else full
         record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(Budget()),
-                  "chosen_epoch": 10}
+                  "chosen_epoch": 10, "val_auc": {"10": 50.0}}
         for split, seqs, split_shift in (("test", sequences, shift), ("holdout", held_out, 2 * shift)):
             folder = results_folder(variant, {**record, split: {}}, out, None, split)
             record[split] = {"auc": _auc(write_fake_results(folder, seqs, split_shift), seqs)}

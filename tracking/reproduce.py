@@ -22,7 +22,7 @@ import _init_paths  # noqa: F401
 
 from lib.registry import REPO_ROOT
 from lib.study.pipeline import BENCHMARK_FRAMES, BENCHMARK_SPLITS, ensure_benchmark
-from lib.study.reproduce import DECODING_RULES, Budget, run_study, write_tables
+from lib.study.reproduce import DECODING_RULES, Budget, parse_seeds, run_study, write_tables
 from lib.study.studies import STUDIES
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
@@ -61,10 +61,7 @@ def main() -> int:
     if args.tables_only:
         print(write_tables(args.study, budget).read_text())
         return 0
-    try:
-        seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
-    except ValueError as err:
-        raise ConfigError(f"--seeds: expected comma-separated integers, got {args.seeds!r}") from err
+    seeds = parse_seeds(args.seeds)
     if not seeds or args.epochs < 1 or args.samples_per_epoch < 1 or args.eval_every < 1:
         raise ConfigError("--seeds needs a seed; --epochs, --samples_per_epoch, --eval_every must be positive")
     rule_names = [name.strip() for name in args.rules.split(",") if name.strip()]

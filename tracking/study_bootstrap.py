@@ -16,7 +16,7 @@ import _init_paths  # noqa: F401
 
 from lib.registry import REPO_ROOT
 from lib.study.bootstrap import bootstrap_table
-from lib.study.reproduce import DECODING_RULES, Budget, reference_variant
+from lib.study.reproduce import DECODING_RULES, Budget, parse_seeds, reference_variant
 from lib.study.studies import STUDIES, get_study
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
@@ -58,10 +58,7 @@ def main() -> int:
         if name != "default" and name not in DECODING_RULES:
             raise ConfigError(f"--rules: unknown rule {name!r} (known: default, {', '.join(DECODING_RULES)})")
         rules.append(None if name == "default" else DECODING_RULES[name])
-    try:
-        seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
-    except ValueError as err:
-        raise ConfigError(f"--seeds: expected comma-separated integers, got {args.seeds!r}") from err
+    seeds = parse_seeds(args.seeds)
     roots = {"test": Path(args.data).resolve() if args.data else env_settings().synth_ir_dir}
     if args.holdout:
         roots["holdout"] = Path(args.holdout).resolve()

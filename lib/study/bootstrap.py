@@ -15,7 +15,7 @@ from typing import Literal, Sequence
 import numpy as np
 
 from lib.study.pipeline import load_split
-from lib.study.reproduce import Budget, DecodingRule, load_records, record_path, results_folder
+from lib.study.reproduce import Budget, DecodingRule, load_records, record_path, results_folder, rule_aucs
 from lib.study.studies import Variant
 from lib.test.analysis.bootstrap import check_bootstrap_options, paired_bootstrap
 from lib.test.analysis.report import evaluate_trackers, markdown_table
@@ -24,11 +24,6 @@ from lib.utils.errors import ConfigError, DataError
 SPLIT_LABELS = {"test": "test split", "holdout": "held-out set"}
 DEFAULT_LABEL = "checkpoint chosen on the study's val split, default decoding"
 _TOLERANCE = 1e-6
-
-
-def _scored_auc(record: dict, rule: DecodingRule | None, split: str) -> float:
-    scored = record if rule is None else record["rules"][rule.name]
-    return float(scored[split]["auc"])
 
 
 def paired_differences(variant: Variant, reference: Variant, budget: Budget, split: Literal["test", "holdout"],
@@ -55,13 +50,14 @@ def paired_differences(variant: Variant, reference: Variant, budget: Budget, spl
     if not chosen:
         raise ConfigError(f"no seed with records of both {variant.name} and {reference.name} with this budget")
     sequences = load_split("synth_ir_test", root)
+    rule_name = None if rule is None else rule.name
     rows = []
     for seed in chosen:
         pair = ((reference, references[seed]), (variant, records[seed]))
         folders = {v.name: results_folder(v, record, out_root, rule, split) for v, record in pair}
         report = evaluate_trackers(sequences, folders, baseline=reference.name)
         for v, record in pair:
-            scored, stored = 100.0 * report.trackers[v.name].overall.auc, _scored_auc(record, rule, split)
+            scored, stored = 100.0 * report.trackers[v.name].overall.auc, rule_aucs(record, rule_name)[split]
             if abs(scored - stored) > _TOLERANCE:
                 raise DataError(f"{folders[v.name]}: its results score {scored:.4f} AUC, "
                                 f"{record_path(v, seed, budget).name} says {stored:.4f}")

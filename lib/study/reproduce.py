@@ -100,6 +100,18 @@ class Budget:
         return f"__{self.epochs}x{self.samples_per_epoch}v{self.eval_every}"
 
 
+def parse_seeds(text: str) -> list[int]:
+    """``"0,1,2"`` -> ``[0, 1, 2]`` (empty items ignored) for a ``--seeds`` option.
+
+    Raises:
+        ConfigError: an item is not an integer.
+    """
+    try:
+        return [int(item) for item in text.split(",") if item.strip()]
+    except ValueError as err:
+        raise ConfigError(f"--seeds: expected comma-separated integers, got {text!r}") from err
+
+
 def record_path(variant: Variant, seed: int, budget: Budget = Budget()) -> Path:
     """``docs/results/runs/<variant>__seed<k><budget suffix>.json``, the record of one run."""
     return RESULTS_DIR / "runs" / f"{variant.name}__seed{seed}{budget.suffix}.json"
@@ -388,7 +400,7 @@ def _per_seed(values: dict[int, float]) -> str:
     return listed if len(values) == 1 else f"{listed}; {statistics.mean(values.values()):.1f}"
 
 
-def _rule_aucs(record: dict[str, Any], rule: str | None) -> dict[str, float]:
+def rule_aucs(record: dict[str, Any], rule: str | None) -> dict[str, float]:
     """AUC per split (``val``, ``test``, ``holdout``) of ``record`` decoded with the rule named ``rule``; ``None``
     is the default rule, whose val AUC is the study's own val pass of the chosen epoch."""
     if rule is None:
@@ -401,10 +413,10 @@ def _rule_aucs(record: dict[str, Any], rule: str | None) -> dict[str, float]:
 
 
 def _aucs_by_split(records: list[dict[str, Any]], rule: str | None) -> dict[str, dict[int, float]]:
-    """``{split: {seed: AUC}}`` of ``records`` decoded with ``rule`` (see :func:`_rule_aucs`)."""
+    """``{split: {seed: AUC}}`` of ``records`` decoded with ``rule`` (see :func:`rule_aucs`)."""
     table: dict[str, dict[int, float]] = {split: {} for split in RULE_SPLITS}
     for record in records:
-        for split, auc in _rule_aucs(record, rule).items():
+        for split, auc in rule_aucs(record, rule).items():
             table[split][record["seed"]] = auc
     return table
 
