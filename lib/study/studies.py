@@ -95,6 +95,14 @@ STUDIES: dict[str, tuple[Variant, ...]] = {
 }
 
 
+# The rows that the study's bar names (baseline, ``no_counterfactual``, full model), per search factor; checked by
+# lib/study/bar.py.
+BAR_ROWS: dict[str, tuple[Variant, Variant, Variant]] = {
+    "search factor 4": (BASELINE, NO_COUNTERFACTUAL, CMRTRACK),
+    "search factor 6": (STUDIES["search_factor"][0], STUDIES["search_factor"][1], STUDIES["search_factor"][2]),
+}
+
+
 def get_study(name: str) -> tuple[Variant, ...]:
     """The variants of study ``name``; an unknown name raises ConfigError."""
     if name not in STUDIES:

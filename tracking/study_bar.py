@@ -1,0 +1,46 @@
+"""Check the study's bar (issue 6) from the committed run records: CMRTrack >= baseline + 5 AUC over >= 3 seeds,
+above ``no_counterfactual``, both above the baseline, the baseline's val AUC at a plateau.
+
+    python tracking/study_bar.py [--epochs 24 --eval_every 2] [--rules default,large_val,last_epoch]
+        [--margin 5] [--min_seeds 3] [--tolerance 1]
+
+Reads only ``docs/results/runs/*.json``, so it runs on a fresh clone. Prints the baseline's plateau gains per
+setting (search factor 4 and 6) and, per setting, checkpoint rule and split, the paired ΔAUC of the three rows
+and the conditions that fail (lib/study/bar.py). The bar names the test split; the held-out rows are shown beside.
+"""
+import argparse
+
+import _init_paths  # noqa: F401
+
+from lib.study.bar import bar_table
+from lib.study.reproduce import DECODING_RULES, Budget
+from lib.utils.errors import ConfigError, run_cli
+
+
+def parse_args() -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    defaults = Budget()
+    parser.add_argument("--epochs", type=int, default=defaults.epochs)
+    parser.add_argument("--samples_per_epoch", type=int, default=defaults.samples_per_epoch)
+    parser.add_argument("--eval_every", type=int, default=defaults.eval_every)
+    parser.add_argument("--rules", default="default",
+                        help=f"comma-separated: default (the study's choice) and/or {', '.join(DECODING_RULES)}")
+    parser.add_argument("--margin", type=float, default=5.0, help="AUC points CMRTrack must be above the baseline")
+    parser.add_argument("--min_seeds", type=int, default=3, help="seeds the margin must be a mean over")
+    parser.add_argument("--tolerance", type=float, default=1.0,
+                        help="largest val AUC gain of the last third of training that still counts as a plateau")
+    return parser.parse_args()
+
+
+def main() -> int:
+    args = parse_args()
+    if args.min_seeds < 1 or args.tolerance < 0:
+        raise ConfigError(f"--min_seeds must be >= 1 and --tolerance >= 0, got {args.min_seeds} and {args.tolerance}")
+    rules = [None if name == "default" else name for name in (n.strip() for n in args.rules.split(",")) if name]
+    budget = Budget(args.epochs, args.samples_per_epoch, args.eval_every)
+    print(bar_table(budget, rules, args.margin, args.min_seeds, args.tolerance))
+    return 0
+
+
+if __name__ == "__main__":
+    run_cli(main)
