@@ -11,13 +11,15 @@ import pytest
 
 from lib.registry import REPO_ROOT
 from lib.study import reproduce
-from lib.study.bar import bar_table, check_bar, paired_gap, plateau_gain
-from lib.study.reproduce import Budget, record_path
-from lib.study.studies import BAR_ROWS
+from lib.study.bar import BarCheck, bar_table, check_bar, paired_gap, plateau_gain
+from lib.study.reproduce import DECODING_RULES, Budget, parse_rules, record_path
+from lib.study.studies import BAR_ROWS, Variant
 from lib.utils.errors import ConfigError
 
 FLAT = {"2": 40.0, "4": 60.0, "6": 64.0, "8": 65.0, "10": 64.5, "12": 64.8}  # last third (10, 12) <= 65.0
 RISING = {"2": 40.0, "4": 50.0, "6": 55.0, "8": 58.0, "10": 60.0, "12": 63.0}  # 63 - 58 = +5
+ROWS = BAR_ROWS["search factor 4"]
+LAST = DECODING_RULES["last_epoch"]
 
 
 def test_plateau_gain_compares_the_last_third_with_everything_before() -> None:
@@ -31,10 +33,13 @@ def test_plateau_gain_compares_the_last_third_with_everything_before() -> None:
 def test_paired_gap_uses_only_common_seeds() -> None:
     gap = paired_gap({0: 70.0, 1: 72.0, 5: 99.0}, {0: 60.0, 1: 66.0, 2: 10.0})
     assert gap.seeds == (0, 1) and gap.mean == pytest.approx(8.0) and str(gap) == "+8.0 (2 seeds)"
-    assert paired_gap({0: 1.0}, {1: 1.0}).mean is None
+    assert gap.at_least(8.0, 2) and not gap.at_least(8.0, 3) and not gap.above(8.0)
+    assert str(paired_gap({3: 1.0}, {3: 0.5})) == "+0.5 (1 seed)"
+    assert paired_gap({0: 1.0}, {1: 1.0}).mean is None and not paired_gap({0: 1.0}, {1: 1.0}).above(-10.0)
 
 
-def _write(variant, seed: int, test: float, holdout: float, val_auc: dict, rules: dict | None = None) -> None:
+def _write(variant: Variant, seed: int, test: float, holdout: float, val_auc: dict[str, float],
+           rules: dict | None = None) -> None:
     record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(Budget()),
               "chosen_epoch": 12, "val_auc": val_auc, "test": {"auc": test}, "holdout": {"auc": holdout}}
     if rules:
@@ -45,72 +50,107 @@ def _write(variant, seed: int, test: float, holdout: float, val_auc: dict, rules
 
 
 @pytest.fixture()
-def records(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> tuple:
-    """Factor-4 rows, three seeds: baseline 60 test / 50 held-out, no_counterfactual +2 / +1, CMRTrack +6 / +3;
-    the baseline's val curves flat; ``last_epoch`` scored for seeds 0 and 1 only, with CMRTrack 1 point ahead."""
+def records(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """Factor-4 rows, three seeds: baseline 60 + seed test / 50 held-out, no_counterfactual +2 / +1, CMRTrack
+    +6 / +3; the baseline's val curves flat; ``last_epoch`` scored for seeds 0 and 1 only, CMRTrack 7 ahead."""
     monkeypatch.setattr(reproduce, "RESULTS_DIR", tmp_path / "results")
-    baseline, ablation, full = BAR_ROWS["search factor 4"]
+    baseline, ablation, full = ROWS
     for seed in range(3):
-        for variant, gain, held_out in ((baseline, 0.0, 0.0), (ablation, 2.0, 1.0), (full, 6.0, 3.0)):
-            rules = None if seed == 2 else {"last_epoch": {"epoch": 12, "test": {"auc": 60.0 + gain / 6.0}}}
+        for variant, gain, held_out, rule_gain in ((baseline, 0.0, 0.0, 0.0), (ablation, 2.0, 1.0, 1.0),
+                                                   (full, 6.0, 3.0, 7.0)):
+            rules = None if seed == 2 else {"last_epoch": {"epoch": 12, "test": {"auc": 60.0 + rule_gain}}}
             _write(variant, seed, 60.0 + gain + seed, 50.0 + held_out, FLAT, rules)
-    return baseline, ablation, full
+    return tmp_path / "results"
 
 
-def test_the_bar_holds_for_a_large_enough_gain_and_each_condition_can_fail(records: tuple) -> None:
-    baseline, ablation, full = records
-    check = check_bar("search factor 4", records, Budget(), None, "test")
+def _check(split: str = "test", rule=None, **options) -> BarCheck:
+    checks = check_bar("search factor 4", ROWS, Budget(), (rule,), **options)
+    return next(check for check in checks if check.split == split)
+
+
+def _failed(check: BarCheck) -> list[str]:
+    return [name for name, holds in check.conditions.items() if not holds]
+
+
+def test_the_bar_holds_for_a_large_enough_gain_and_each_condition_can_fail(records: Path) -> None:
+    baseline, ablation, full = ROWS
+    check = _check()
     assert check.full_vs_baseline.mean == pytest.approx(6.0) and check.full_vs_baseline.seeds == (0, 1, 2)
     assert check.full_vs_ablation.mean == pytest.approx(4.0) and check.ablation_vs_baseline.mean == pytest.approx(2.0)
-    assert check.met and all(check.conditions.values())
-    held_out = check_bar("search factor 4", records, Budget(), None, "holdout")
-    assert held_out.full_vs_baseline.mean == pytest.approx(3.0) and not held_out.met
-    assert [name for name, ok in held_out.conditions.items() if not ok] == ["+5 over >= 3 seeds"]
-    assert not check_bar("search factor 4", records, Budget(), None, "test", margin=6.5).met
-    assert not check_bar("search factor 4", records, Budget(), None, "test", min_seeds=4).met
-    # a rule scored for two seeds only: compared on those two, too few for the margin's three
-    rule = check_bar("search factor 4", records, Budget(), "last_epoch", "test")
-    assert rule.full_vs_baseline.seeds == (0, 1) and rule.full_vs_baseline.mean == pytest.approx(1.0)
-    _write(baseline, 1, 60.0 + 1, 50.0, RISING)  # one baseline run still rising
-    rising = check_bar("search factor 4", records, Budget(), None, "test")
-    assert rising.plateau_gains[1] == pytest.approx(5.0)
-    assert [name for name, ok in rising.conditions.items() if not ok] == ["plateau"]
+    assert check.met and _failed(check) == []
+    assert _failed(_check("holdout")) == ["+5 over >= 3 seeds"]  # +3 there
+    assert _check(margin=6.0).met and _failed(_check(margin=6.5)) == ["+5 over >= 3 seeds".replace("5", "6.5")]
+    assert _failed(_check(min_seeds=4)) == ["+5 over >= 4 seeds"]
+    # a rule scored for two seeds only: +7 on those two, enough for the margin but not for three seeds
+    rule = _check(rule=LAST)
+    assert rule.full_vs_baseline.seeds == (0, 1) and rule.full_vs_baseline.mean == pytest.approx(7.0)
+    assert _failed(rule) == ["+5 over >= 3 seeds"] and _check(rule=LAST, min_seeds=2).met
     _write(ablation, 0, 59.0, 50.0, FLAT)  # the ablation below the baseline for one seed: mean +1.0, still above
-    one_below = check_bar("search factor 4", records, Budget(), None, "test")
-    assert one_below.ablation_vs_baseline.mean == pytest.approx(1.0)
-    assert one_below.conditions["both above the baseline"]
+    assert _check().ablation_vs_baseline.mean == pytest.approx(1.0) and _check().met
     for seed in range(3):
         _write(ablation, seed, 70.0, 50.0, FLAT)  # the ablation above the full model
-    failed = check_bar("search factor 4", records, Budget(), None, "test").conditions
-    assert not failed["above w/o cf"] and failed["both above the baseline"]
-
-
-def test_the_larger_val_benchmark_decides_the_plateau_where_every_baseline_run_has_it(records: tuple) -> None:
-    baseline = records[0]
+    assert _failed(_check()) == ["above w/o cf"]
     for seed in range(3):
+        _write(ablation, seed, 55.0, 50.0, FLAT)  # the ablation below the baseline
+    assert _failed(_check()) == ["both above the baseline"]
+
+
+def test_the_plateau_is_the_baselines_over_all_its_seeds(records: Path) -> None:
+    baseline = ROWS[0]
+    _write(baseline, 7, 60.0, 50.0, RISING)  # a seed the other rows lack, still rising: the plateau fails
+    check = _check()
+    assert check.full_vs_baseline.seeds == (0, 1, 2) and check.plateau.gains[7] == pytest.approx(5.0)
+    assert _failed(check) == ["plateau"] and _failed(_check("holdout", min_seeds=1, margin=2.0)) == ["plateau"]
+    for seed in (0, 1, 2, 7):  # every baseline run tracked on the larger val benchmark, flat there: it decides
         _write(baseline, seed, 60.0 + seed, 50.0, RISING, {"large_val": {"large_val_auc": FLAT, "epoch": 8}})
-    check = check_bar("search factor 4", records, Budget(), None, "test")
-    assert check.plateau_gains[0] == pytest.approx(5.0) and check.large_val_gains[0] == pytest.approx(-0.2)
-    assert check.conditions["plateau"] and check.met
-    _write(baseline, 2, 62.0, 50.0, FLAT)  # one run without the larger val curve: the study's curves decide
-    assert not check_bar("search factor 4", records, Budget(), None, "test").conditions["plateau"]
+    check = _check()
+    assert check.plateau.uses_large_val and check.plateau.large_val_gains[0] == pytest.approx(-0.2) and check.met
+    _write(baseline, 2, 62.0, 50.0, RISING)  # one run without the larger val curve: the study's curves decide
+    assert not _check().plateau.uses_large_val and _failed(_check()) == ["plateau"]
+    record_path(baseline, 7).unlink()
+    _write(baseline, 1, 61.0, 50.0, {"12": 60.0})
+    with pytest.raises(ConfigError, match=r"ostrack__seed1\.json: a val curve needs two"):
+        _check()
 
 
-def test_the_table_lists_every_setting_with_records_and_the_failed_conditions(records: tuple) -> None:
-    table = bar_table(Budget(), [None, "last_epoch"])
-    assert "search factor 6" not in table  # no records of its rows
-    assert "| +6.0 (3 seeds)" in table and "| yes" in table
-    assert "no: +5 over >= 3 seeds" in table  # the held-out rows and the two-seed rule
-    with pytest.raises(ConfigError, match="unknown rule 'window'"):
-        bar_table(Budget(), ["window"])
+def test_without_baseline_records_the_plateau_and_the_baseline_conditions_fail(records: Path) -> None:
+    for seed in range(3):
+        record_path(ROWS[0], seed).unlink()
+    check = _check()
+    assert check.full_vs_baseline.mean is None and check.full_vs_ablation.mean == pytest.approx(4.0)
+    assert _failed(check) == ["+5 over >= 3 seeds", "both above the baseline", "plateau"]
+    plateau_table = bar_table(Budget()).split("\n\n")[0]
+    assert "| search factor 4 | -" in plateau_table and "| no (study's val split)" in plateau_table
+
+
+def test_the_table_lists_every_setting_with_records_and_the_failed_conditions(records: Path) -> None:
+    plateau_table, table = bar_table(Budget(), [None, LAST]).split("\n\n")
+    assert "| search factor 4 | 0,1,2 " in plateau_table and "| yes (study's val split)" in plateau_table
+    assert "search factor 6" not in plateau_table + table  # no records of its rows
+    lines = table.splitlines()[2:]
+    assert len(lines) == 3  # the default on both splits, the rule on the test split (not scored on the other)
+    assert "| +6.0 (3 seeds) " in lines[0] and lines[0].rstrip(" |").endswith("yes")
+    assert lines[1].rstrip(" |").endswith("no: +5 over >= 3 seeds")  # held-out, +3
+    assert "| +7.0 (2 seeds) " in lines[2] and lines[2].rstrip(" |").endswith("no: +5 over >= 3 seeds")
+    with pytest.raises(ConfigError, match="'window_on_appearance' applies to cmrtrack only"):
+        bar_table(Budget(), parse_rules("window_on_appearance"))
+    with pytest.raises(ConfigError, match="give at least one rule"):
+        bar_table(Budget(), [])
     with pytest.raises(ConfigError, match="no records with budget 24 epochs"):
         bar_table(Budget(epochs=24))
 
 
-def test_the_cli_fails_with_one_line_on_a_budget_without_records() -> None:
-    proc = subprocess.run([sys.executable, "tracking/study_bar.py", "--epochs", "7"], cwd=REPO_ROOT,
-                          capture_output=True, text=True)
-    assert proc.returncode == 2 and proc.stderr.strip().count("\n") == 0 and "7 epochs" in proc.stderr
-    proc = subprocess.run([sys.executable, "tracking/study_bar.py", "--min_seeds", "0"], cwd=REPO_ROOT,
-                          capture_output=True, text=True)
-    assert proc.returncode == 2 and "--min_seeds" in proc.stderr
+def test_parse_rules_maps_names_and_refuses_unknown_ones() -> None:
+    assert parse_rules("default, last_epoch,,") == [None, LAST]
+    with pytest.raises(ConfigError, match="unknown rule 'best'"):
+        parse_rules("best")
+    with pytest.raises(ConfigError, match="unknown rule 'default'"):
+        parse_rules("default", allow_default=False)
+
+
+def test_the_cli_fails_with_one_line_on_bad_options() -> None:
+    for options, message in ((["--epochs", "7"], "7 epochs"), (["--min_seeds", "0"], "--min_seeds"),
+                             (["--rules", "default,best"], "unknown rule 'best'")):
+        proc = subprocess.run([sys.executable, "tracking/study_bar.py", *options], cwd=REPO_ROOT,
+                              capture_output=True, text=True)
+        assert proc.returncode == 2 and proc.stderr.strip().count("\n") == 0 and message in proc.stderr

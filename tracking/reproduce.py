@@ -22,7 +22,7 @@ import _init_paths  # noqa: F401
 
 from lib.registry import REPO_ROOT
 from lib.study.pipeline import BENCHMARK_FRAMES, BENCHMARK_SPLITS, ensure_benchmark
-from lib.study.reproduce import DECODING_RULES, Budget, parse_seeds, run_study, write_tables
+from lib.study.reproduce import DECODING_RULES, Budget, parse_rules, parse_seeds, run_study, write_tables
 from lib.study.studies import STUDIES
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
@@ -64,11 +64,8 @@ def main() -> int:
     seeds = parse_seeds(args.seeds)
     if not seeds or args.epochs < 1 or args.samples_per_epoch < 1 or args.eval_every < 1:
         raise ConfigError("--seeds needs a seed; --epochs, --samples_per_epoch, --eval_every must be positive")
-    rule_names = [name.strip() for name in args.rules.split(",") if name.strip()]
-    unknown = sorted(set(rule_names) - set(DECODING_RULES))
-    if unknown:
-        raise ConfigError(f"--rules: unknown rule {', '.join(unknown)} (known: {', '.join(DECODING_RULES)})")
-    needs_large_val = [name for name in rule_names if DECODING_RULES[name].epoch == "large_val"]
+    rules = [rule for rule in parse_rules(args.rules, allow_default=False) if rule is not None]
+    needs_large_val = [rule.name for rule in rules if rule.epoch == "large_val"]
     if needs_large_val and not args.large_val:
         raise ConfigError(f"--rules {', '.join(needs_large_val)}: needs --large_val DIR (a larger val benchmark)")
     data = Path(args.data).resolve() if args.data else env_settings().synth_ir_dir
@@ -82,7 +79,7 @@ def main() -> int:
     logging.getLogger("lib.study").info("study %s, seeds %s", args.study, seeds)
     tables = run_study(args.study, seeds, budget, data, Path(args.out).resolve(), args.threads,
                        [v for v in args.variants.split(",") if v.strip()], holdout,
-                       [DECODING_RULES[name] for name in rule_names], large_val)
+                       rules, large_val)
     print(tables.read_text())
     return 0
 

@@ -13,7 +13,7 @@ import argparse
 import _init_paths  # noqa: F401
 
 from lib.study.bar import bar_table
-from lib.study.reproduce import DECODING_RULES, Budget
+from lib.study.reproduce import DECODING_RULES, Budget, parse_rules
 from lib.utils.errors import ConfigError, run_cli
 
 
@@ -28,15 +28,16 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--margin", type=float, default=5.0, help="AUC points CMRTrack must be above the baseline")
     parser.add_argument("--min_seeds", type=int, default=3, help="seeds the margin must be a mean over")
     parser.add_argument("--tolerance", type=float, default=1.0,
-                        help="largest val AUC gain of the last third of training that still counts as a plateau")
+                        help="largest val AUC gain of the last third of the evaluations that counts as a plateau")
     return parser.parse_args()
 
 
 def main() -> int:
     args = parse_args()
-    if args.min_seeds < 1 or args.tolerance < 0:
-        raise ConfigError(f"--min_seeds must be >= 1 and --tolerance >= 0, got {args.min_seeds} and {args.tolerance}")
-    rules = [None if name == "default" else name for name in (n.strip() for n in args.rules.split(",")) if name]
+    if args.min_seeds < 1 or args.tolerance < 0 or args.margin < 0:
+        raise ConfigError(f"--min_seeds must be >= 1, --tolerance and --margin >= 0, got {args.min_seeds}, "
+                          f"{args.tolerance} and {args.margin}")
+    rules = parse_rules(args.rules)
     budget = Budget(args.epochs, args.samples_per_epoch, args.eval_every)
     print(bar_table(budget, rules, args.margin, args.min_seeds, args.tolerance))
     return 0

@@ -16,7 +16,7 @@ import _init_paths  # noqa: F401
 
 from lib.registry import REPO_ROOT
 from lib.study.bootstrap import bootstrap_table
-from lib.study.reproduce import DECODING_RULES, Budget, parse_seeds, reference_variant
+from lib.study.reproduce import DECODING_RULES, Budget, parse_rules, parse_seeds, reference_variant
 from lib.study.studies import STUDIES, get_study
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
@@ -53,11 +53,7 @@ def main() -> int:
             raise ConfigError(f"{option}: {name!r} not in study {args.study!r} ({', '.join(variants)})")
     if args.resamples < 1 or not 0.0 < args.level < 1.0:
         raise ConfigError(f"--resamples must be >= 1 and --level in (0, 1), got {args.resamples} and {args.level}")
-    rules = []
-    for name in (n.strip() for n in args.rules.split(",") if n.strip()):
-        if name != "default" and name not in DECODING_RULES:
-            raise ConfigError(f"--rules: unknown rule {name!r} (known: default, {', '.join(DECODING_RULES)})")
-        rules.append(None if name == "default" else DECODING_RULES[name])
+    rules = parse_rules(args.rules)
     seeds = parse_seeds(args.seeds)
     roots = {"test": Path(args.data).resolve() if args.data else env_settings().synth_ir_dir}
     if args.holdout:

@@ -112,6 +112,30 @@ def parse_seeds(text: str) -> list[int]:
         raise ConfigError(f"--seeds: expected comma-separated integers, got {text!r}") from err
 
 
+def parse_rules(text: str, allow_default: bool = True) -> list[DecodingRule | None]:
+    """``"default,last_epoch"`` -> ``[None, DECODING_RULES["last_epoch"]]`` for a ``--rules`` option; ``None``
+    stands for ``default``, the study's own checkpoint choice and decoding. Empty items are ignored.
+
+    Raises:
+        ConfigError: an unknown name, or ``default`` where ``allow_default`` is False.
+    """
+    known = (["default"] if allow_default else []) + list(DECODING_RULES)
+    rules: list[DecodingRule | None] = []
+    for name in (item.strip() for item in text.split(",")):
+        if not name:
+            continue
+        if name not in known:
+            raise ConfigError(f"--rules: unknown rule {name!r} (known: {', '.join(known)})")
+        rules.append(None if name == "default" else DECODING_RULES[name])
+    return rules
+
+
+def large_val_curve(record: dict[str, Any]) -> dict[str, float] | None:
+    """``{epoch: AUC}`` of ``record``'s checkpoints on the larger val benchmark (the ``large_val`` rule), or None
+    where the run was not tracked there."""
+    return record.get("rules", {}).get("large_val", {}).get("large_val_auc")
+
+
 def record_path(variant: Variant, seed: int, budget: Budget = Budget()) -> Path:
     """``docs/results/runs/<variant>__seed<k><budget suffix>.json``, the record of one run."""
     return RESULTS_DIR / "runs" / f"{variant.name}__seed{seed}{budget.suffix}.json"
@@ -412,7 +436,7 @@ def rule_aucs(record: dict[str, Any], rule: str | None) -> dict[str, float]:
     return {split: scored[split]["auc"] for split in RULE_SPLITS if split in scored}
 
 
-def _aucs_by_split(records: list[dict[str, Any]], rule: str | None) -> dict[str, dict[int, float]]:
+def aucs_by_split(records: list[dict[str, Any]], rule: str | None) -> dict[str, dict[int, float]]:
     """``{split: {seed: AUC}}`` of ``records`` decoded with ``rule`` (see :func:`rule_aucs`)."""
     table: dict[str, dict[int, float]] = {split: {} for split in RULE_SPLITS}
     for record in records:
@@ -434,7 +458,7 @@ def rules_table(study: str, budget: Budget = Budget()) -> str | None:
                                             and any(name in r.get("rules", {}) for r in records)]
         if len(names) == 1:
             continue
-        by_split = {name: _aucs_by_split(records, name) for name in names}
+        by_split = {name: aucs_by_split(records, name) for name in names}
         seeds = {r["seed"] for r in records}
         complete = [name for name in names if set(by_split[name]["val"]) == seeds
                     and (name is None or DECODING_RULES[name].epoch == "chosen")]
@@ -469,8 +493,7 @@ def val_curve_figure(study: str, budget: Budget = Budget()) -> Figure:
     ``large_val`` rule, their curves on the larger val benchmark."""
     runs = [(f"{variant.label}, seed {record['seed']}", record)
             for variant in get_study(study) for record in load_records(variant, budget)]
-    large = [(label, record["rules"]["large_val"]) for label, record in runs
-             if "large_val_auc" in record.get("rules", {}).get("large_val", {})]
+    large = [(label, record["rules"]["large_val"]) for label, record in runs if large_val_curve(record) is not None]
     fig = Figure(figsize=(14, 4.5) if large else (7, 4.5))
     axes = fig.subplots(1, 2 if large else 1, squeeze=False)[0]
     _plot_curves(axes[0], [(label, record["val_auc"]) for label, record in runs])

@@ -46,6 +46,8 @@ def _param(key: str, symbol: str, value: float, paper: tuple[float, float, float
 
 NO_COUNTERFACTUAL = _ablation("no_counterfactual", "w/o counterfactual learning", (63.0, 85.9, 82.0, 64.1))
 
+SEARCH_FACTOR_6_ROWS = (_search_factor_6(BASELINE), _search_factor_6(NO_COUNTERFACTUAL), _search_factor_6(CMRTRACK))
+
 STUDIES: dict[str, tuple[Variant, ...]] = {
     "main": (BASELINE, CMRTRACK),
     "ablation": (
@@ -83,7 +85,7 @@ STUDIES: dict[str, tuple[Variant, ...]] = {
                 paper=CMRTRACK_PAPER),
     ),
     # Not a table of the paper: the rows that the bar of the study names, at the paper's search factor.
-    "search_factor": tuple(_search_factor_6(v) for v in (BASELINE, NO_COUNTERFACTUAL, CMRTRACK)),
+    "search_factor": SEARCH_FACTOR_6_ROWS,
     # Not a table of the paper: tests the diagnosis in docs/results.md that CMRTrack loses abrupt jumps because
     # consecutive training frames almost never show the target and its previous position apart.
     "diagnosis": (
@@ -99,7 +101,7 @@ STUDIES: dict[str, tuple[Variant, ...]] = {
 # lib/study/bar.py.
 BAR_ROWS: dict[str, tuple[Variant, Variant, Variant]] = {
     "search factor 4": (BASELINE, NO_COUNTERFACTUAL, CMRTRACK),
-    "search factor 6": (STUDIES["search_factor"][0], STUDIES["search_factor"][1], STUDIES["search_factor"][2]),
+    "search factor 6": SEARCH_FACTOR_6_ROWS,
 }
 
 
