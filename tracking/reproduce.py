@@ -22,7 +22,8 @@ import _init_paths  # noqa: F401
 
 from lib.registry import REPO_ROOT
 from lib.study.pipeline import BENCHMARK_FRAMES, BENCHMARK_SPLITS, ensure_benchmark
-from lib.study.reproduce import DECODING_RULES, Budget, parse_rules, parse_seeds, run_study, write_tables
+from lib.study.cli import add_budget_arguments, budget_from_args
+from lib.study.reproduce import DECODING_RULES, parse_rules, parse_seeds, run_study, write_tables
 from lib.study.studies import STUDIES
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
@@ -37,10 +38,7 @@ def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--study", required=True, choices=sorted(STUDIES))
     parser.add_argument("--seeds", default="0,1,2", help="comma-separated training seeds")
-    defaults = Budget()
-    parser.add_argument("--epochs", type=int, default=defaults.epochs)
-    parser.add_argument("--samples_per_epoch", type=int, default=defaults.samples_per_epoch)
-    parser.add_argument("--eval_every", type=int, default=defaults.eval_every)
+    add_budget_arguments(parser)
     parser.add_argument("--out", default=str(REPO_ROOT / "output" / "study"))
     parser.add_argument("--data", default=None, help="synthetic benchmark folder (default: env synth_ir_dir)")
     parser.add_argument("--threads", type=int, default=0, help="tracking worker processes")
@@ -57,7 +55,7 @@ def parse_args() -> argparse.Namespace:
 
 def main() -> int:
     args = parse_args()
-    budget = Budget(args.epochs, args.samples_per_epoch, args.eval_every)
+    budget = budget_from_args(args)
     if args.tables_only:
         print(write_tables(args.study, budget).read_text())
         return 0

@@ -13,18 +13,15 @@ import argparse
 import _init_paths  # noqa: F401
 
 from lib.study.bar import bar_table
-from lib.study.reproduce import DECODING_RULES, Budget, parse_rules
+from lib.study.cli import add_budget_arguments, add_rules_argument, budget_from_args
+from lib.study.reproduce import parse_rules
 from lib.utils.errors import ConfigError, run_cli
 
 
 def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    defaults = Budget()
-    parser.add_argument("--epochs", type=int, default=defaults.epochs)
-    parser.add_argument("--samples_per_epoch", type=int, default=defaults.samples_per_epoch)
-    parser.add_argument("--eval_every", type=int, default=defaults.eval_every)
-    parser.add_argument("--rules", default="default",
-                        help=f"comma-separated: default (the study's choice) and/or {', '.join(DECODING_RULES)}")
+    add_budget_arguments(parser)
+    add_rules_argument(parser)
     parser.add_argument("--margin", type=float, default=5.0, help="AUC points CMRTrack must be above the baseline")
     parser.add_argument("--min_seeds", type=int, default=3, help="seeds the margin must be a mean over")
     parser.add_argument("--tolerance", type=float, default=1.0,
@@ -38,7 +35,7 @@ def main() -> int:
         raise ConfigError(f"--min_seeds must be >= 1, --tolerance and --margin >= 0, got {args.min_seeds}, "
                           f"{args.tolerance} and {args.margin}")
     rules = parse_rules(args.rules)
-    budget = Budget(args.epochs, args.samples_per_epoch, args.eval_every)
+    budget = budget_from_args(args)
     print(bar_table(budget, rules, args.margin, args.min_seeds, args.tolerance))
     return 0
 

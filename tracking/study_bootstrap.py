@@ -16,7 +16,8 @@ import _init_paths  # noqa: F401
 
 from lib.registry import REPO_ROOT
 from lib.study.bootstrap import bootstrap_table
-from lib.study.reproduce import DECODING_RULES, Budget, parse_rules, parse_seeds, reference_variant
+from lib.study.cli import add_budget_arguments, add_rules_argument, budget_from_args
+from lib.study.reproduce import parse_rules, parse_seeds, reference_variant
 from lib.study.studies import STUDIES, get_study
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
@@ -27,12 +28,8 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--study", required=True, choices=sorted(STUDIES))
     parser.add_argument("--variant", required=True, help="the row to compare, e.g. cmrtrack_sf6")
     parser.add_argument("--reference", default=None, help="the row it is compared with (default: the study's)")
-    defaults = Budget()
-    parser.add_argument("--epochs", type=int, default=defaults.epochs)
-    parser.add_argument("--samples_per_epoch", type=int, default=defaults.samples_per_epoch)
-    parser.add_argument("--eval_every", type=int, default=defaults.eval_every)
-    parser.add_argument("--rules", default="default",
-                        help=f"comma-separated: default (the study's choice) and/or {', '.join(DECODING_RULES)}")
+    add_budget_arguments(parser)
+    add_rules_argument(parser)
     parser.add_argument("--seeds", default="", help="comma-separated seeds (default: every seed both rows have)")
     parser.add_argument("--out", default=str(REPO_ROOT / "output" / "study"), help="the study's --out")
     parser.add_argument("--data", default=None, help="synthetic benchmark folder (default: env synth_ir_dir)")
@@ -58,7 +55,7 @@ def main() -> int:
     roots = {"test": Path(args.data).resolve() if args.data else env_settings().synth_ir_dir}
     if args.holdout:
         roots["holdout"] = Path(args.holdout).resolve()
-    budget = Budget(args.epochs, args.samples_per_epoch, args.eval_every)
+    budget = budget_from_args(args)
     print(bootstrap_table(variants[args.variant], variants[reference_name], budget, rules, roots,
                           Path(args.out).resolve(), seeds, args.resamples, args.level, args.threshold))
     return 0
