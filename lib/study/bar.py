@@ -15,45 +15,16 @@ own curves are reported beside them.
 """
 from __future__ import annotations
 
-import statistics
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-from lib.study.reproduce import (DEFAULT_RULE_LABEL, Budget, DecodingRule, aucs_by_split, large_val_curve,
-                                 load_records, record_path)
+from lib.study.reproduce import (DEFAULT_RULE_LABEL, Budget, DecodingRule, PairedGap, aucs_by_split,
+                                 large_val_curve, load_records, paired_gap, record_path)
 from lib.study.studies import BAR_ROWS, Variant
 from lib.test.analysis.report import markdown_table
 from lib.utils.errors import ConfigError
 
 SPLIT_LABELS = {"test": "test split (the bar's)", "holdout": "held-out set"}
-
-
-@dataclass(frozen=True)
-class PairedGap:
-    """Mean over ``seeds`` of (AUC of one row - AUC of another) in AUC points, both scored on one split with one
-    rule; ``mean`` is None without a common seed."""
-
-    seeds: tuple[int, ...]
-    mean: float | None
-
-    def above(self, threshold: float) -> bool:
-        """Strictly above ``threshold``, on at least one seed."""
-        return self.mean is not None and self.mean > threshold
-
-    def at_least(self, threshold: float, min_seeds: int) -> bool:
-        """At or above ``threshold``, as a mean over at least ``min_seeds`` seeds."""
-        return self.mean is not None and len(self.seeds) >= min_seeds and self.mean >= threshold
-
-    def __str__(self) -> str:
-        if self.mean is None:
-            return "- (no common seed)"
-        return f"{self.mean:+.1f} ({len(self.seeds)} seed{'' if len(self.seeds) == 1 else 's'})"
-
-
-def paired_gap(row: dict[int, float], reference: dict[int, float]) -> PairedGap:
-    """Mean of ``row[seed] - reference[seed]`` over the seeds that both have (``{seed: AUC}``)."""
-    seeds = tuple(sorted(set(row) & set(reference)))
-    return PairedGap(seeds, statistics.mean(row[s] - reference[s] for s in seeds) if seeds else None)
 
 
 def plateau_gain(val_auc: dict[str, float]) -> float:

@@ -376,14 +376,42 @@ def _mean_std(values: list[float]) -> str:
     return f"{statistics.mean(values):.1f} ± {statistics.stdev(values):.1f}"
 
 
+@dataclass(frozen=True)
+class PairedGap:
+    """Mean over ``seeds`` of (AUC of one row - AUC of another) in AUC points, both scored on one split with one
+    rule; ``mean`` is None without a common seed."""
+
+    seeds: tuple[int, ...]
+    mean: float | None
+
+    def above(self, threshold: float) -> bool:
+        """Strictly above ``threshold``, on at least one seed."""
+        return self.mean is not None and self.mean > threshold
+
+    def at_least(self, threshold: float, min_seeds: int) -> bool:
+        """At or above ``threshold``, as a mean over at least ``min_seeds`` seeds."""
+        return self.mean is not None and len(self.seeds) >= min_seeds and self.mean >= threshold
+
+    def __str__(self) -> str:
+        if self.mean is None:
+            return "- (no common seed)"
+        return f"{self.mean:+.1f} ({len(self.seeds)} seed{'' if len(self.seeds) == 1 else 's'})"
+
+
+def paired_gap(row: dict[int, float], reference: dict[int, float]) -> PairedGap:
+    """Mean of ``row[seed] - reference[seed]`` over the seeds that both have (``{seed: AUC}``)."""
+    seeds = tuple(sorted(set(row) & set(reference)))
+    return PairedGap(seeds, statistics.mean(row[s] - reference[s] for s in seeds) if seeds else None)
+
+
 def _delta(records: list[dict[str, Any]], ref_records: list[dict[str, Any]], split: str, is_reference: bool) -> str:
-    """Mean over the seeds that both have of (AUC of ``records`` - AUC of ``ref_records``) on ``split`` (``test``
-    or ``holdout``): a one-seed row is compared with the reference's run of the same seed."""
-    ref = {r["seed"]: r[split]["auc"] for r in ref_records if split in r}
-    gaps = [r[split]["auc"] - ref[r["seed"]] for r in records if split in r and r["seed"] in ref]
-    if is_reference or not gaps:
+    """:func:`paired_gap` of ``records`` over ``ref_records`` on ``split`` (``test`` or ``holdout``), formatted: a
+    one-seed row is compared with the reference's run of the same seed."""
+    gap = paired_gap({r["seed"]: r[split]["auc"] for r in records if split in r},
+                     {r["seed"]: r[split]["auc"] for r in ref_records if split in r})
+    if is_reference or gap.mean is None:
         return "-"
-    return f"{statistics.mean(gaps):+.1f}"
+    return f"{gap.mean:+.1f}"
 
 
 def reference_variant(study: str) -> Variant:
