@@ -90,6 +90,53 @@ def test_motion_encoder_eval_weights_follow_parameter_changes() -> None:
     assert phi.block1[0].weight.grad is not None and float(phi.block1[0].weight.grad.abs().sum()) > 0
 
 
+def _trained_encoder(norm: str) -> MotionEvidenceEncoder:
+    torch.manual_seed(0)
+    phi = MotionEvidenceEncoder(hidden=8, input_stride=2, counterfactual_norm=norm)
+    phi.train()
+    phi(torch.rand(4, 1, 32, 32), (8, 8))  # running statistics away from 0 / 1
+    return phi
+
+
+def test_factual_norm_pair_keeps_the_factual_pass_and_its_running_statistics() -> None:
+    diff, diff_cf = torch.rand(3, 1, 32, 32), 3.0 * torch.rand(3, 1, 32, 32)
+    paired, single = _trained_encoder("factual"), _trained_encoder("factual")
+    motion, motion_cf = paired.forward_pair(diff, diff_cf, (8, 8))
+    torch.testing.assert_close(motion, single(diff, (8, 8)))
+    for name, buffer in single.state_dict().items():
+        torch.testing.assert_close(paired.state_dict()[name], buffer, msg=name)
+    assert motion_cf.shape == motion.shape and not torch.allclose(motion_cf, motion)
+
+
+def test_factual_norm_counterfactual_map_ignores_the_other_counterfactual_samples() -> None:
+    """With the factual batch's statistics, sample 0's M~ depends on D~ of sample 0 and the factual batch only;
+    with separate statistics it moves with the rest of the erased batch."""
+    diff, diff_cf = torch.rand(3, 1, 32, 32), torch.rand(3, 1, 32, 32)
+    other = diff_cf.clone()
+    other[1:] = 5.0 * other[1:]
+    for norm, same in (("factual", True), ("separate", False)):
+        first = _trained_encoder(norm).forward_pair(diff, diff_cf, (8, 8))[1][0]
+        second = _trained_encoder(norm).forward_pair(diff, other, (8, 8))[1][0]
+        assert torch.allclose(first, second, atol=1e-6) == same, norm
+
+
+def test_separate_norm_pair_is_two_calls_and_eval_pair_uses_running_statistics() -> None:
+    diff, diff_cf = torch.rand(2, 1, 32, 32), torch.rand(2, 1, 32, 32)
+    paired, calls = _trained_encoder("separate"), _trained_encoder("separate")
+    motion, motion_cf = paired.forward_pair(diff, diff_cf, (8, 8))
+    torch.testing.assert_close(motion, calls(diff, (8, 8)))
+    torch.testing.assert_close(motion_cf, calls(diff_cf, (8, 8)))
+    phi = _trained_encoder("factual").eval()
+    with torch.no_grad():
+        pair = phi.forward_pair(diff, diff_cf, (8, 8))
+        torch.testing.assert_close(pair[1], phi(diff_cf, (8, 8)))
+
+
+def test_unknown_counterfactual_norm_names_the_key() -> None:
+    with pytest.raises(ConfigError, match="MODEL.CMR.COUNTERFACTUAL_NORM"):
+        CMR.build_model(tiny_cfg("MODEL.CMR.COUNTERFACTUAL_NORM=running"), training=False)
+
+
 def test_raw_difference_motion_peaks_at_one() -> None:
     diff = torch.zeros(1, 1, 32, 32)
     diff[..., 8:12, 8:12] = 0.3

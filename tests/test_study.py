@@ -128,10 +128,11 @@ def test_table_deltas_pair_each_row_with_the_reference_runs_of_the_same_seeds(st
     assert table["OSTrack baseline"]["AUC"] == "73.3 ± 15.3"
     assert table["OSTrack baseline"]["held-out AUC"] == "52.0 ± 2.8"
     assert table["OSTrack baseline"][delta] == "-" and table["w/o score fusion"]["AUC"] == "-"
-    sf6_baseline, _, sf6_full = get_study("search_factor")
+    sf6_baseline, _, sf6_full, sf6_fbn = get_study("search_factor")
     _write_record(sf6_baseline, 0, 60.0, 50.0)
     _write_record(sf6_full, 0, 66.0, 49.0)
-    assert "| +6.0 " in study_table("search_factor").splitlines()[-1]
+    rows = {row.split("|")[1].strip(): row for row in study_table("search_factor").splitlines()}
+    assert "| +6.0 " in rows[sf6_full.label] and "| +6.0 " not in rows[sf6_fbn.label]
 
 
 def test_rules_table_marks_the_rule_with_the_best_mean_val_auc_over_all_seeds(study_env: Path) -> None:
@@ -274,3 +275,18 @@ def test_study_agreement_command_fails_with_one_line_for_a_seed_without_held_out
     assert done.returncode != 0 and done.stdout == ""
     assert done.stderr.strip().splitlines()[-1].endswith("seed 987: 0 runs scored on the held-out set, at least 3 "
                                                          "needed (run a study with --holdout)")
+
+
+def test_every_committed_record_matches_its_variant_definition() -> None:
+    """A record whose settings differ from its variant's definition would drop out of the tables silently."""
+    variants = {variant.name: variant for variants in STUDIES.values() for variant in variants}
+    records = sorted((REPO_ROOT / "docs" / "results" / "runs").glob("*.json"))
+    assert records
+    for path in records:
+        record = json.loads(path.read_text())
+        variant = variants[record["variant"]["name"]]
+        budget = Budget(**record["budget"])
+        assert tuple(record["variant"]["cfg_options"]) == variant.cfg_options, path.name
+        assert tuple(record["cfg_options"]) == variant.cfg_options + budget.options(), path.name
+        assert (record["variant"]["script"], record["variant"]["config"]) == (variant.script, variant.config)
+

@@ -25,11 +25,26 @@ class Variant:
 CMRTRACK_PAPER = (67.3, 89.9, 86.2, 68.5)
 OSTRACK_PAPER = (53.7, 73.9, 70.9, 54.7)
 BASELINE = Variant("ostrack", "OSTrack baseline", "ostrack", "vit_tiny_synth", paper=OSTRACK_PAPER)
-CMRTRACK = Variant("cmrtrack", "CMRTrack", "cmrtrack", "vit_tiny_synth", paper=CMRTRACK_PAPER)
+# Every run with a counterfactual pass recorded before ``MODEL.CMR.COUNTERFACTUAL_NORM`` existed normalised the
+# erased batch with its own BatchNorm statistics (docs/cmr.md); the variants of those runs say so explicitly, and
+# the variants trained with the factual batch's statistics (the default since) carry ``_fbn`` in their name.
+SEPARATE_NORM = "MODEL.CMR.COUNTERFACTUAL_NORM=separate"
+FACTUAL_NORM = "MODEL.CMR.COUNTERFACTUAL_NORM=factual"
+CMRTRACK = Variant("cmrtrack", "CMRTrack", "cmrtrack", "vit_tiny_synth", (SEPARATE_NORM,), CMRTRACK_PAPER)
+# Ablation configs that switch the target-erased history off: no counterfactual pass, nothing to normalise.
+WITHOUT_COUNTERFACTUAL = ("no_counterfactual", "raw_difference", "supervised_motion")
 
 
 def _ablation(name: str, label: str, paper: tuple[float, float, float, float]) -> Variant:
-    return Variant(name, label, "cmrtrack", f"ablations/{name}", paper=paper)
+    options = () if name in WITHOUT_COUNTERFACTUAL else (SEPARATE_NORM,)
+    return Variant(name, label, "cmrtrack", f"ablations/{name}", options, paper)
+
+
+def _factual_norm(variant: Variant) -> Variant:
+    """``variant`` with the counterfactual pass normalised by the factual batch's BatchNorm statistics."""
+    options = tuple(option for option in variant.cfg_options if option != SEPARATE_NORM) + (FACTUAL_NORM,)
+    return replace(variant, name=f"{variant.name}_fbn", label=f"{variant.label} (factual BN statistics)",
+                   cfg_options=options)
 
 
 def _search_factor_6(variant: Variant) -> Variant:
@@ -41,12 +56,13 @@ def _search_factor_6(variant: Variant) -> Variant:
 
 def _param(key: str, symbol: str, value: float, paper: tuple[float, float, float, float]) -> Variant:
     return Variant(f"{symbol}_{value:g}", f"{symbol} = {value:g}", "cmrtrack", "vit_tiny_synth",
-                   (f"MODEL.CMR.{key}={value}",), paper)
+                   (f"MODEL.CMR.{key}={value}", SEPARATE_NORM), paper)
 
 
 NO_COUNTERFACTUAL = _ablation("no_counterfactual", "w/o counterfactual learning", (63.0, 85.9, 82.0, 64.1))
 
 SEARCH_FACTOR_6_ROWS = (_search_factor_6(BASELINE), _search_factor_6(NO_COUNTERFACTUAL), _search_factor_6(CMRTRACK))
+CMRTRACK_FBN_SF6 = _search_factor_6(_factual_norm(CMRTRACK))
 
 STUDIES: dict[str, tuple[Variant, ...]] = {
     "main": (BASELINE, CMRTRACK),
@@ -70,7 +86,7 @@ STUDIES: dict[str, tuple[Variant, ...]] = {
         _ablation("erase_noise", "random noise fill", (65.4, 87.5, 84.0, 66.5)),
         _ablation("erase_blur", "blur", (66.2, 88.5, 85.1, 67.4)),
         _ablation("erase_local_mean", "local mean fill", (66.7, 89.1, 85.6, 67.9)),
-        Variant("cmrtrack", "global mean fill (default)", "cmrtrack", "vit_tiny_synth", paper=CMRTRACK_PAPER),
+        replace(CMRTRACK, label="global mean fill (default)"),
     ),
     "params": (
         _param("ERASE_SCALE", "gamma", 0.8, (66.4, 88.8, 85.1, 67.5)),
@@ -81,17 +97,16 @@ STUDIES: dict[str, tuple[Variant, ...]] = {
         _param("BETA", "beta", 0.7, (66.9, 89.4, 85.8, 68.1)),
         _param("MARGIN", "m", 0.08, (66.6, 89.0, 85.3, 67.6)),
         _param("MARGIN", "m", 0.16, (66.8, 89.3, 85.6, 68.0)),
-        Variant("cmrtrack", "default (gamma 1.0, alpha 0.5, beta 0.5, m 0.12)", "cmrtrack", "vit_tiny_synth",
-                paper=CMRTRACK_PAPER),
+        replace(CMRTRACK, label="default (gamma 1.0, alpha 0.5, beta 0.5, m 0.12)"),
     ),
     # Not a table of the paper: the rows that the bar of the study names, at the paper's search factor.
-    "search_factor": SEARCH_FACTOR_6_ROWS,
+    "search_factor": SEARCH_FACTOR_6_ROWS + (CMRTRACK_FBN_SF6,),
     # Not a table of the paper: tests the diagnosis in docs/results.md that CMRTrack loses abrupt jumps because
     # consecutive training frames almost never show the target and its previous position apart.
     "diagnosis": (
         BASELINE,
         Variant("history_gap_8", "CMRTrack, training history gap k in [1, 8]", "cmrtrack", "vit_tiny_synth",
-                ("DATA.HISTORY.MAX_GAP=8",)),
+                ("DATA.HISTORY.MAX_GAP=8", SEPARATE_NORM)),
         CMRTRACK,
     ),
 }
@@ -102,6 +117,7 @@ STUDIES: dict[str, tuple[Variant, ...]] = {
 BAR_ROWS: dict[str, tuple[Variant, Variant, Variant]] = {
     "search factor 4": (BASELINE, NO_COUNTERFACTUAL, CMRTRACK),
     "search factor 6": SEARCH_FACTOR_6_ROWS,
+    "search factor 6, factual BN statistics": SEARCH_FACTOR_6_ROWS[:2] + (CMRTRACK_FBN_SF6,),
 }
 
 

@@ -27,6 +27,8 @@ def default_config() -> ConfigNode:
         "RESIDUAL_SCALE": 2.0,  # Delta_t = RESIDUAL_SCALE * tanh(conv(...)), in logit units
         "SOFTARGMAX_TEMPERATURE": 1.0,  # soft-argmax weights = softmax(logit(map) / T)
         "COUNTERFACTUAL": True,  # build the target-erased history in training
+        # BatchNorm of Phi on the erased batch: factual (the factual batch's statistics) or separate (its own)
+        "COUNTERFACTUAL_NORM": "factual",
         "ERASE_SCALE": 1.0,  # gamma: the erased box is the history box scaled by gamma about its centre
         "ERASE_MODE": "global_mean",  # global_mean, local_mean, zero, noise, blur
         "MARGIN": 0.12,  # m

@@ -11,7 +11,7 @@ from torch import nn
 
 from lib.config.core import ConfigNode
 from lib.models.cmr.fusion import ScoreFusion
-from lib.models.cmr.motion import DifferenceMap, MotionEvidenceEncoder, RawDifferenceMotion
+from lib.models.cmr.motion import COUNTERFACTUAL_NORMS, DifferenceMap, MotionEvidenceEncoder, RawDifferenceMotion
 from lib.models.layers.head import CenterPredictor
 from lib.models.ostrack import build_ostrack
 from lib.models.ostrack.ostrack import OSTrack
@@ -46,6 +46,11 @@ class CMRTrack(OSTrack):
         """``M_t`` (B,1,Hs,Ws) on the score-map grid from the difference map ``D_t`` (B,1,Hx,Wx)."""
         return self.motion_encoder(diff, (self.feat_sz_s, self.feat_sz_s))
 
+    def motion_pair(self, diff: torch.Tensor, diff_cf: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(``M_t``, ``M~_t``) from ``D_t`` and the counterfactual ``D~_t`` (B,1,Hx,Wx), in one call of the
+        encoder so that it can normalise both batches alike (``MODEL.CMR.COUNTERFACTUAL_NORM``)."""
+        return self.motion_encoder.forward_pair(diff, diff_cf, (self.feat_sz_s, self.feat_sz_s))
+
     def profile_inputs(self, template: torch.Tensor, search: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """Inputs of one tracking step for ``tracking/profile_model.py``: a history crop beside the search crop."""
         return template, search, search.roll(shifts=1, dims=-1)
@@ -67,7 +72,10 @@ class CMRTrack(OSTrack):
         feat = self.forward_backbone(template, search)
         if diff is None:
             diff = self.difference(search, history)
-        motion = self.motion(diff)
+        if history_counterfactual is None:
+            motion, motion_cf = self.motion(diff), None
+        else:
+            motion, motion_cf = self.motion_pair(diff, self.difference(search, history_counterfactual))
         feat_map = self.search_feature_map(feat)
         if self.alpha != 0.0:
             feat_map = feat_map * (1.0 + self.alpha * motion.to(feat_map.dtype))
@@ -82,8 +90,8 @@ class CMRTrack(OSTrack):
             out["pred_boxes"] = self.box_head.cal_bbox(out["score_map"], out["size_map"],
                                                        out["offset_map"]).view(-1, 1, 4)
         out.update(score_map_app=score_app, motion_map=motion, diff_map=diff, backbone_feat=feat)
-        if history_counterfactual is not None:
-            out["motion_map_cf"] = self.motion(self.difference(search, history_counterfactual))
+        if motion_cf is not None:
+            out["motion_map_cf"] = motion_cf
         return out
 
 
@@ -94,7 +102,9 @@ def build_cmrtrack(cfg: ConfigNode, training: bool = True) -> CMRTrack:
     source = cfg.choice("MODEL.CMR.MOTION_SOURCE", MOTION_SOURCES)
     reliability = cfg.choice("MODEL.CMR.RELIABILITY", RELIABILITY_MODES)
     base = build_ostrack(cfg, training)
-    motion_encoder = MotionEvidenceEncoder(cmr.MOTION_HIDDEN, cmr.MOTION_INPUT_STRIDE) if source == "learned" else RawDifferenceMotion()
+    motion_encoder = (MotionEvidenceEncoder(cmr.MOTION_HIDDEN, cmr.MOTION_INPUT_STRIDE,
+                                            cfg.choice("MODEL.CMR.COUNTERFACTUAL_NORM", COUNTERFACTUAL_NORMS))
+                      if source == "learned" else RawDifferenceMotion())
     fusion = (ScoreFusion(beta=cmr.BETA, hidden=cmr.FUSION_HIDDEN, residual_scale=cmr.RESIDUAL_SCALE,
                           learned_reliability=reliability == "learned", reliability_hidden=cmr.RELIABILITY_HIDDEN,
                           temperature=cmr.SOFTARGMAX_TEMPERATURE)

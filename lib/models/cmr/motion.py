@@ -14,6 +14,8 @@ from torch import nn
 
 from lib.models.layers.head import conv_bn_relu
 
+COUNTERFACTUAL_NORMS = ("factual", "separate")
+
 
 class DifferenceMap(nn.Module):
     """``D_t = mean_c |X_t - X_{t-1}|`` on de-normalised [0, 1] pixels.
@@ -48,13 +50,22 @@ class MotionEvidenceEncoder(nn.Module):
         input_stride: ``D_t`` is area-averaged by this factor before the convolutions
             (``MODEL.CMR.MOTION_INPUT_STRIDE``; 1 = the paper's full crop resolution). Larger strides cut the
             encoder's cost by the square of the stride, for CPU configurations.
+        counterfactual_norm: how :meth:`forward_pair` normalises the counterfactual batch in training
+            (``MODEL.CMR.COUNTERFACTUAL_NORM``): ``factual``, with the factual batch's BatchNorm statistics, which
+            alone update the running statistics, so that ``M~_t`` is the function the tracker applies;
+            ``separate``, two independent calls, each batch with its own statistics, both updating the running
+            ones (the behaviour before this option existed, kept for the runs recorded with it).
     """
 
-    def __init__(self, hidden: int = 16, input_stride: int = 1) -> None:
+    def __init__(self, hidden: int = 16, input_stride: int = 1, counterfactual_norm: str = "factual") -> None:
         super().__init__()
         if input_stride < 1:
             raise ValueError(f"MODEL.CMR.MOTION_INPUT_STRIDE must be at least 1, got {input_stride}")
+        if counterfactual_norm not in COUNTERFACTUAL_NORMS:
+            raise ValueError(f"MODEL.CMR.COUNTERFACTUAL_NORM must be one of {', '.join(COUNTERFACTUAL_NORMS)}, "
+                             f"got {counterfactual_norm!r}")
         self.input_stride = input_stride
+        self.counterfactual_norm = counterfactual_norm
         self.block1 = conv_bn_relu(1, hidden, bias=False)
         self.block2 = conv_bn_relu(hidden, hidden, bias=False)
         self.predict = nn.Conv2d(hidden, 1, 1)
@@ -70,6 +81,22 @@ class MotionEvidenceEncoder(nn.Module):
             features = self.block2(self.block1(diff))
             return resize_to_grid(torch.sigmoid(self.predict(features)), grid)
         return resize_to_grid(torch.sigmoid(self._inference_features(diff)), grid)
+
+    def forward_pair(self, diff: torch.Tensor, diff_cf: torch.Tensor,
+                     grid: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+        """(``M_t``, ``M~_t``) from ``D_t`` and the counterfactual ``D~_t``, both (B, 1, Hx, Wx) in [0, 1]; ``M_t``
+        is exactly ``self(diff, grid)``. Outside training, or with ``counterfactual_norm`` ``separate``, these are
+        two calls of :meth:`forward`; otherwise one pass over both batches whose BatchNorms take the statistics
+        of the factual half (:func:`_factual_batch_norm`)."""
+        if not self.training or self.counterfactual_norm == "separate":
+            return self(diff, grid), self(diff_cf, grid)
+        pair = torch.cat([diff, diff_cf])
+        if self.input_stride > 1:
+            pair = F.avg_pool2d(pair, self.input_stride)
+        for conv, norm, act in (self.block1, self.block2):
+            pair = act(_factual_batch_norm(norm, conv(pair), diff.shape[0]))
+        maps = resize_to_grid(torch.sigmoid(self.predict(pair)), grid)
+        return maps[:diff.shape[0]], maps[diff.shape[0]:]
 
     def _inference_features(self, diff: torch.Tensor) -> torch.Tensor:
         """The same function in eval mode, faster on a CPU: BatchNorm folded into the convolutions, the
@@ -110,6 +137,18 @@ class MotionEvidenceEncoder(nn.Module):
         return self._folded
 
 
+def _factual_batch_norm(norm: nn.BatchNorm2d, x: torch.Tensor, factual: int) -> torch.Tensor:
+    """``norm`` in training mode on ``x`` (N, C, H, W) with the batch statistics of ``x[:factual]`` only: the first
+    ``factual`` samples get exactly ``norm(x[:factual])`` (which updates the running statistics from them), the
+    rest are normalised with the same mean and biased variance."""
+    head = norm(x[:factual])
+    mean = x[:factual].mean(dim=(0, 2, 3), keepdim=True)
+    var = x[:factual].var(dim=(0, 2, 3), unbiased=False, keepdim=True)
+    tail = (x[factual:] - mean) * torch.rsqrt(var + norm.eps) * norm.weight.view(1, -1, 1, 1) \
+        + norm.bias.view(1, -1, 1, 1)
+    return torch.cat([head, tail])
+
+
 def _fold_batch_norm(conv: nn.Conv2d, norm: nn.BatchNorm2d) -> tuple[torch.Tensor, torch.Tensor]:
     """Weight and bias of the convolution equal to ``norm(conv(x))`` with the running statistics (eval mode)."""
     scale = norm.weight / torch.sqrt(norm.running_var + norm.eps)
@@ -127,3 +166,8 @@ class RawDifferenceMotion(nn.Module):
         resized = resize_to_grid(diff, grid)
         peak = resized.flatten(1).amax(dim=1).clamp(min=1e-6).view(-1, 1, 1, 1)
         return resized / peak
+
+    def forward_pair(self, diff: torch.Tensor, diff_cf: torch.Tensor,
+                     grid: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+        """(``M_t``, ``M~_t``): the map of each input."""
+        return self(diff, grid), self(diff_cf, grid)
