@@ -75,8 +75,7 @@ class MotionEvidenceEncoder(nn.Module):
     def forward(self, diff: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
         """``D_t`` (B, 1, Hx, Wx) in [0, 1] -> ``M_t`` (B, 1, *grid) in [0, 1]; in eval mode the BatchNorms are
         folded into the convolutions (equal up to float rounding)."""
-        if self.input_stride > 1:
-            diff = F.avg_pool2d(diff, self.input_stride)
+        diff = self._pool_input(diff)
         if self.training:
             features = self.block2(self.block1(diff))
             return resize_to_grid(torch.sigmoid(self.predict(features)), grid)
@@ -90,13 +89,15 @@ class MotionEvidenceEncoder(nn.Module):
         of the factual half (:func:`_factual_batch_norm`)."""
         if not self.training or self.counterfactual_norm == "separate":
             return self(diff, grid), self(diff_cf, grid)
-        pair = torch.cat([diff, diff_cf])
-        if self.input_stride > 1:
-            pair = F.avg_pool2d(pair, self.input_stride)
+        pair = self._pool_input(torch.cat([diff, diff_cf]))
         for conv, norm, act in (self.block1, self.block2):
             pair = act(_factual_batch_norm(norm, conv(pair), diff.shape[0]))
         maps = resize_to_grid(torch.sigmoid(self.predict(pair)), grid)
         return maps[:diff.shape[0]], maps[diff.shape[0]:]
+
+    def _pool_input(self, diff: torch.Tensor) -> torch.Tensor:
+        """``D_t`` area-averaged by ``input_stride`` (unchanged at stride 1)."""
+        return F.avg_pool2d(diff, self.input_stride) if self.input_stride > 1 else diff
 
     def _inference_features(self, diff: torch.Tensor) -> torch.Tensor:
         """The same function in eval mode, faster on a CPU: BatchNorm folded into the convolutions, the
