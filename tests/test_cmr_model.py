@@ -10,10 +10,11 @@ import torch.nn.functional as F
 from lib.config.core import ConfigNode
 from lib.models.cmr.counterfactual import ERASE_MODES, TargetEraser, box_filter, box_mask
 from lib.models.cmr.fusion import ScoreFusion, logit, reliability_features, soft_argmax
-from lib.models.cmr.motion import DifferenceMap, MotionEvidenceEncoder, RawDifferenceMotion
+from lib.models.cmr.motion import DifferenceMap, MotionEvidenceEncoder, RawDifferenceMotion, resize_to_grid
 from lib.models.ostrack import build_ostrack
 from lib.registry import REPO_ROOT, get_script
 from lib.utils.errors import ConfigError
+from lib.utils.heatmap import generate_heatmap
 
 MEAN = [0.485, 0.456, 0.406]
 STD = [0.229, 0.224, 0.225]
@@ -75,7 +76,7 @@ def test_motion_encoder_eval_weights_follow_parameter_changes() -> None:
     diff = torch.rand(1, 1, 32, 32)
 
     def reference(module: MotionEvidenceEncoder) -> torch.Tensor:
-        return F.interpolate(torch.sigmoid(module.predict(module.block2(module.block1(diff)))), (8, 8), mode="area")
+        return resize_to_grid(torch.sigmoid(module.predict(module.block2(module.block1(diff)))), (8, 8))
 
     with torch.no_grad():
         torch.testing.assert_close(phi(diff, (8, 8)), reference(phi), atol=1e-5, rtol=1e-5)
@@ -135,6 +136,37 @@ def test_separate_norm_pair_is_two_calls_and_eval_pair_uses_running_statistics()
 def test_unknown_counterfactual_norm_names_the_key() -> None:
     with pytest.raises(ConfigError, match="MODEL.CMR.COUNTERFACTUAL_NORM"):
         CMR.build_model(tiny_cfg("MODEL.CMR.COUNTERFACTUAL_NORM=running"), training=False)
+
+
+@pytest.mark.parametrize("box", [(0.30, 0.55, 0.1, 0.12), (0.52, 0.20, 0.07, 0.05), (0.05, 0.8, 0.2, 0.15)])
+def test_centred_grid_puts_a_box_where_the_target_map_peaks(box: tuple[float, float, float, float]) -> None:
+    x, y, w, h = box
+    pixels = torch.zeros(1, 1, 64, 64)  # a box of motion at the target's pixels, 4 pixels per cell of 16
+    pixels[..., round(y * 64):round((y + h) * 64), round(x * 64):round((x + w) * 64)] = 1.0
+    target = generate_heatmap(torch.tensor([box]), 16)[0]
+    peak = divmod(int(target.argmax()), 16)
+    centred = resize_to_grid(pixels, (16, 16))[0, 0]
+    assert divmod(int(centred.argmax()), 16) == peak
+    assert float(centred[peak]) == float(centred.max())
+
+
+def test_patch_grid_is_area_interpolation_and_centred_grid_shifts_by_half_a_cell() -> None:
+    maps = torch.rand(2, 1, 32, 24)
+    torch.testing.assert_close(resize_to_grid(maps, (8, 6), "patch"), F.interpolate(maps, (8, 6), mode="area"))
+    centred = resize_to_grid(maps, (8, 6))
+    torch.testing.assert_close(centred[..., 1, 1], maps[..., 2:6, 2:6].mean(dim=(-2, -1)))  # rows / cols 2..5
+    torch.testing.assert_close(centred[..., 0, 0], maps[..., :2, :2].mean(dim=(-2, -1)))  # cut at the border
+    assert resize_to_grid(maps, (32, 24)) is maps
+    with pytest.raises(ValueError, match="MODEL.CMR.MOTION_GRID=centred"):
+        resize_to_grid(maps, (7, 6))
+
+
+def test_motion_grid_reaches_the_encoders_and_a_bad_value_names_the_key() -> None:
+    patch = CMR.build_model(tiny_cfg("MODEL.CMR.MOTION_GRID=patch"), training=False)
+    raw = CMR.build_model(tiny_cfg("MODEL.CMR.MOTION_SOURCE=raw_difference"), training=False)
+    assert patch.motion_encoder.grid == "patch" and raw.motion_encoder.grid == "centred"
+    with pytest.raises(ConfigError, match="MODEL.CMR.MOTION_GRID"):
+        CMR.build_model(tiny_cfg("MODEL.CMR.MOTION_GRID=corner"), training=False)
 
 
 def test_raw_difference_motion_peaks_at_one() -> None:

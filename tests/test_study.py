@@ -128,7 +128,7 @@ def test_table_deltas_pair_each_row_with_the_reference_runs_of_the_same_seeds(st
     assert table["OSTrack baseline"]["AUC"] == "73.3 ± 15.3"
     assert table["OSTrack baseline"]["held-out AUC"] == "52.0 ± 2.8"
     assert table["OSTrack baseline"][delta] == "-" and table["w/o score fusion"]["AUC"] == "-"
-    sf6_baseline, _, sf6_full, sf6_fbn = get_study("search_factor")
+    sf6_baseline, _, sf6_full, sf6_fbn, *_ = get_study("search_factor")
     _write_record(sf6_baseline, 0, 60.0, 50.0)
     _write_record(sf6_full, 0, 66.0, 49.0)
     rows = {row.split("|")[1].strip(): row for row in study_table("search_factor").splitlines()}

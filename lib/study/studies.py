@@ -30,13 +30,19 @@ BASELINE = Variant("ostrack", "OSTrack baseline", "ostrack", "vit_tiny_synth", p
 # the variants trained with the factual batch's statistics (the default since) carry ``_fbn`` in their name.
 SEPARATE_NORM = "MODEL.CMR.COUNTERFACTUAL_NORM=separate"
 FACTUAL_NORM = "MODEL.CMR.COUNTERFACTUAL_NORM=factual"
-CMRTRACK = Variant("cmrtrack", "CMRTrack", "cmrtrack", "vit_tiny_synth", (SEPARATE_NORM,), CMRTRACK_PAPER)
+# Likewise every run of the ``cmrtrack`` script recorded before ``MODEL.CMR.MOTION_GRID`` existed averaged the
+# motion map over each cell's own pixels, half a cell from the score map's points (lib/models/cmr/motion.py); the
+# variants trained with the centred grid (the default since) carry ``_cg`` in their name.
+PATCH_GRID = "MODEL.CMR.MOTION_GRID=patch"
+CENTRED_GRID = "MODEL.CMR.MOTION_GRID=centred"
+CMRTRACK = Variant("cmrtrack", "CMRTrack", "cmrtrack", "vit_tiny_synth", (SEPARATE_NORM, PATCH_GRID),
+                   CMRTRACK_PAPER)
 # Ablation configs that switch the target-erased history off: no counterfactual pass, nothing to normalise.
 WITHOUT_COUNTERFACTUAL = ("no_counterfactual", "raw_difference", "supervised_motion")
 
 
 def _ablation(name: str, label: str, paper: tuple[float, float, float, float]) -> Variant:
-    options = () if name in WITHOUT_COUNTERFACTUAL else (SEPARATE_NORM,)
+    options = ((PATCH_GRID,) if name in WITHOUT_COUNTERFACTUAL else (SEPARATE_NORM, PATCH_GRID))
     return Variant(name, label, "cmrtrack", f"ablations/{name}", options, paper)
 
 
@@ -44,6 +50,13 @@ def _factual_norm(variant: Variant) -> Variant:
     """``variant`` with the counterfactual pass normalised by the factual batch's BatchNorm statistics."""
     options = tuple(option for option in variant.cfg_options if option != SEPARATE_NORM) + (FACTUAL_NORM,)
     return replace(variant, name=f"{variant.name}_fbn", label=f"{variant.label} (factual BN statistics)",
+                   cfg_options=options)
+
+
+def _centred_grid(variant: Variant) -> Variant:
+    """``variant`` with the motion map averaged onto the score grid in windows centred on the cells' points."""
+    options = tuple(option for option in variant.cfg_options if option != PATCH_GRID) + (CENTRED_GRID,)
+    return replace(variant, name=f"{variant.name}_cg", label=f"{variant.label} (centred motion grid)",
                    cfg_options=options)
 
 
@@ -56,13 +69,16 @@ def _search_factor_6(variant: Variant) -> Variant:
 
 def _param(key: str, symbol: str, value: float, paper: tuple[float, float, float, float]) -> Variant:
     return Variant(f"{symbol}_{value:g}", f"{symbol} = {value:g}", "cmrtrack", "vit_tiny_synth",
-                   (f"MODEL.CMR.{key}={value}", SEPARATE_NORM), paper)
+                   (f"MODEL.CMR.{key}={value}", SEPARATE_NORM, PATCH_GRID), paper)
 
 
 NO_COUNTERFACTUAL = _ablation("no_counterfactual", "w/o counterfactual learning", (63.0, 85.9, 82.0, 64.1))
 
 SEARCH_FACTOR_6_ROWS = (_search_factor_6(BASELINE), _search_factor_6(NO_COUNTERFACTUAL), _search_factor_6(CMRTRACK))
 CMRTRACK_FBN_SF6 = _search_factor_6(_factual_norm(CMRTRACK))
+# Both fixes: the rows of the bar with the defaults of the code as it stands.
+CENTRED_SF6_ROWS = (SEARCH_FACTOR_6_ROWS[0], _search_factor_6(_centred_grid(NO_COUNTERFACTUAL)),
+                    _search_factor_6(_centred_grid(_factual_norm(CMRTRACK))))
 
 STUDIES: dict[str, tuple[Variant, ...]] = {
     "main": (BASELINE, CMRTRACK),
@@ -100,13 +116,13 @@ STUDIES: dict[str, tuple[Variant, ...]] = {
         replace(CMRTRACK, label="default (gamma 1.0, alpha 0.5, beta 0.5, m 0.12)"),
     ),
     # Not a table of the paper: the rows that the bar of the study names, at the paper's search factor.
-    "search_factor": SEARCH_FACTOR_6_ROWS + (CMRTRACK_FBN_SF6,),
+    "search_factor": SEARCH_FACTOR_6_ROWS + (CMRTRACK_FBN_SF6,) + CENTRED_SF6_ROWS[1:],
     # Not a table of the paper: tests the diagnosis in docs/results.md that CMRTrack loses abrupt jumps because
     # consecutive training frames almost never show the target and its previous position apart.
     "diagnosis": (
         BASELINE,
         Variant("history_gap_8", "CMRTrack, training history gap k in [1, 8]", "cmrtrack", "vit_tiny_synth",
-                ("DATA.HISTORY.MAX_GAP=8", SEPARATE_NORM)),
+                ("DATA.HISTORY.MAX_GAP=8", SEPARATE_NORM, PATCH_GRID)),
         CMRTRACK,
     ),
 }
@@ -118,6 +134,7 @@ BAR_ROWS: dict[str, tuple[Variant, Variant, Variant]] = {
     "search factor 4": (BASELINE, NO_COUNTERFACTUAL, CMRTRACK),
     "search factor 6": SEARCH_FACTOR_6_ROWS,
     "search factor 6, factual BN statistics": SEARCH_FACTOR_6_ROWS[:2] + (CMRTRACK_FBN_SF6,),
+    "search factor 6, factual BN statistics, centred motion grid": CENTRED_SF6_ROWS,
 }
 
 

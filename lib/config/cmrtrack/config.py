@@ -17,6 +17,8 @@ def default_config() -> ConfigNode:
         "MOTION_SOURCE": "learned",  # learned: Phi(D_t); raw_difference: D_t itself, resized (no parameters)
         "MOTION_HIDDEN": 16,  # channels of the two 3x3 conv blocks of Phi (paper: 16)
         "MOTION_INPUT_STRIDE": 1,  # D_t area-averaged by this factor before Phi (1 = paper, full resolution)
+        # M_t onto the score grid: centred (windows centred on the cells' points, as G) or patch (cells' own pixels)
+        "MOTION_GRID": "centred",
         "TOKEN_MODULATION": True,  # E_X * (1 + ALPHA * M_hat) before the head
         "ALPHA": 0.5,
         "SCORE_FUSION": True,  # reliability-aware score fusion

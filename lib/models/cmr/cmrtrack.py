@@ -11,7 +11,8 @@ from torch import nn
 
 from lib.config.core import ConfigNode
 from lib.models.cmr.fusion import ScoreFusion
-from lib.models.cmr.motion import COUNTERFACTUAL_NORMS, DifferenceMap, MotionEvidenceEncoder, RawDifferenceMotion
+from lib.models.cmr.motion import (COUNTERFACTUAL_NORMS, MOTION_GRIDS, DifferenceMap, MotionEvidenceEncoder,
+                                   RawDifferenceMotion)
 from lib.models.layers.head import CenterPredictor
 from lib.models.ostrack import build_ostrack
 from lib.models.ostrack.ostrack import OSTrack
@@ -101,10 +102,11 @@ def build_cmrtrack(cfg: ConfigNode, training: bool = True) -> CMRTrack:
     cmr = cfg.MODEL.CMR
     source = cfg.choice("MODEL.CMR.MOTION_SOURCE", MOTION_SOURCES)
     reliability = cfg.choice("MODEL.CMR.RELIABILITY", RELIABILITY_MODES)
+    grid = cfg.choice("MODEL.CMR.MOTION_GRID", MOTION_GRIDS)
     base = build_ostrack(cfg, training)
     motion_encoder = (MotionEvidenceEncoder(cmr.MOTION_HIDDEN, cmr.MOTION_INPUT_STRIDE,
-                                            cfg.choice("MODEL.CMR.COUNTERFACTUAL_NORM", COUNTERFACTUAL_NORMS))
-                      if source == "learned" else RawDifferenceMotion())
+                                            cfg.choice("MODEL.CMR.COUNTERFACTUAL_NORM", COUNTERFACTUAL_NORMS), grid)
+                      if source == "learned" else RawDifferenceMotion(grid))
     fusion = (ScoreFusion(beta=cmr.BETA, hidden=cmr.FUSION_HIDDEN, residual_scale=cmr.RESIDUAL_SCALE,
                           learned_reliability=reliability == "learned", reliability_hidden=cmr.RELIABILITY_HIDDEN,
                           temperature=cmr.SOFTARGMAX_TEMPERATURE)

@@ -15,6 +15,7 @@ from torch import nn
 from lib.models.layers.head import conv_bn_relu
 
 COUNTERFACTUAL_NORMS = ("factual", "separate")
+MOTION_GRIDS = ("centred", "patch")
 
 
 class DifferenceMap(nn.Module):
@@ -33,11 +34,34 @@ class DifferenceMap(nn.Module):
         return ((current - history) * self.std.to(current.dtype)).abs().mean(dim=1, keepdim=True)
 
 
-def resize_to_grid(maps: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
-    """Resize (B, 1, H, W) maps to the score-map grid with area averaging (identity if already that size)."""
-    if tuple(maps.shape[-2:]) == tuple(size):
+def resize_to_grid(maps: torch.Tensor, size: tuple[int, int], grid: str = "centred") -> torch.Tensor:
+    """Average (B, 1, H, W) maps onto the (Hs, Ws) score-map grid.
+
+    Cell ``(i, j)`` of the score map stands for target centres near the crop point ``(j / Ws, i / Hs)`` (the
+    Gaussian target ``G`` peaks at the rounded centre, a box is decoded at ``(col + dx) / Ws``), so with ``grid``
+    ``centred`` each cell averages the window of ``k = H / Hs`` input pixels a side centred on that point (half a
+    pixel off for an odd ``k``; cut at the border), and H must be a multiple of Hs. With ``patch`` (the behaviour
+    before ``MODEL.CMR.MOTION_GRID`` existed) each cell averages its own pixels ``[i k, (i + 1) k)``, half a cell
+    from the score map's points. Identity when the map already has the grid's size.
+    """
+    height, width = maps.shape[-2:]
+    if (height, width) == tuple(size):
         return maps
-    return F.interpolate(maps, size=size, mode="area")
+    if grid == "patch":
+        return F.interpolate(maps, size=size, mode="area")
+    if height % size[0] or width % size[1]:
+        raise ValueError(f"MODEL.CMR.MOTION_GRID=centred: the motion map's {height}x{width} pixels are not a "
+                         f"multiple of the {size[0]}x{size[1]} score grid")
+    kernel = (height // size[0], width // size[1])
+    pooled = F.avg_pool2d(maps, kernel, stride=kernel, padding=(kernel[0] // 2, kernel[1] // 2),
+                          count_include_pad=False)
+    return pooled[..., :size[0], :size[1]]
+
+
+def _check_choice(key: str, value: str, choices: tuple[str, ...]) -> None:
+    """ValueError naming ``MODEL.CMR.<key>`` unless ``value`` is one of ``choices``."""
+    if value not in choices:
+        raise ValueError(f"MODEL.CMR.{key} must be one of {', '.join(choices)}, got {value!r}")
 
 
 class MotionEvidenceEncoder(nn.Module):
@@ -55,17 +79,20 @@ class MotionEvidenceEncoder(nn.Module):
             alone update the running statistics, so that ``M~_t`` is the function the tracker applies;
             ``separate``, two independent calls, each batch with its own statistics, both updating the running
             ones (the behaviour before this option existed, kept for the runs recorded with it).
+        grid: how Phi's output is averaged onto the score-map grid (``MODEL.CMR.MOTION_GRID``, see
+            :func:`resize_to_grid`).
     """
 
-    def __init__(self, hidden: int = 16, input_stride: int = 1, counterfactual_norm: str = "factual") -> None:
+    def __init__(self, hidden: int = 16, input_stride: int = 1, counterfactual_norm: str = "factual",
+                 grid: str = "centred") -> None:
         super().__init__()
         if input_stride < 1:
             raise ValueError(f"MODEL.CMR.MOTION_INPUT_STRIDE must be at least 1, got {input_stride}")
-        if counterfactual_norm not in COUNTERFACTUAL_NORMS:
-            raise ValueError(f"MODEL.CMR.COUNTERFACTUAL_NORM must be one of {', '.join(COUNTERFACTUAL_NORMS)}, "
-                             f"got {counterfactual_norm!r}")
+        _check_choice("COUNTERFACTUAL_NORM", counterfactual_norm, COUNTERFACTUAL_NORMS)
+        _check_choice("MOTION_GRID", grid, MOTION_GRIDS)
         self.input_stride = input_stride
         self.counterfactual_norm = counterfactual_norm
+        self.grid = grid
         self.block1 = conv_bn_relu(1, hidden, bias=False)
         self.block2 = conv_bn_relu(hidden, hidden, bias=False)
         self.predict = nn.Conv2d(hidden, 1, 1)
@@ -78,8 +105,8 @@ class MotionEvidenceEncoder(nn.Module):
         diff = self._pool_input(diff)
         if self.training:
             features = self.block2(self.block1(diff))
-            return resize_to_grid(torch.sigmoid(self.predict(features)), grid)
-        return resize_to_grid(torch.sigmoid(self._inference_features(diff)), grid)
+            return resize_to_grid(torch.sigmoid(self.predict(features)), grid, self.grid)
+        return resize_to_grid(torch.sigmoid(self._inference_features(diff)), grid, self.grid)
 
     def forward_pair(self, diff: torch.Tensor, diff_cf: torch.Tensor,
                      grid: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
@@ -92,7 +119,7 @@ class MotionEvidenceEncoder(nn.Module):
         pair = self._pool_input(torch.cat([diff, diff_cf]))
         for conv, norm, act in (self.block1, self.block2):
             pair = act(_factual_batch_norm(norm, conv(pair), diff.shape[0]))
-        maps = resize_to_grid(torch.sigmoid(self.predict(pair)), grid)
+        maps = resize_to_grid(torch.sigmoid(self.predict(pair)), grid, self.grid)
         return maps[:diff.shape[0]], maps[diff.shape[0]:]
 
     def _pool_input(self, diff: torch.Tensor) -> torch.Tensor:
@@ -160,11 +187,21 @@ def _fold_batch_norm(conv: nn.Conv2d, norm: nn.BatchNorm2d) -> tuple[torch.Tenso
 
 
 class RawDifferenceMotion(nn.Module):
-    """Motion-baseline ablation: ``M_t`` is ``D_t`` itself, resized to the grid and scaled to a peak of 1."""
+    """Motion-baseline ablation: ``M_t`` is ``D_t`` itself, resized to the grid and scaled to a peak of 1.
+
+    Args:
+        grid: how ``D_t`` is averaged onto the score-map grid (``MODEL.CMR.MOTION_GRID``, see
+            :func:`resize_to_grid`).
+    """
+
+    def __init__(self, grid: str = "centred") -> None:
+        super().__init__()
+        _check_choice("MOTION_GRID", grid, MOTION_GRIDS)
+        self.grid = grid
 
     def forward(self, diff: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
         """``D_t`` (B, 1, Hx, Wx) -> (B, 1, *grid), each map divided by its maximum."""
-        resized = resize_to_grid(diff, grid)
+        resized = resize_to_grid(diff, grid, self.grid)
         peak = resized.flatten(1).amax(dim=1).clamp(min=1e-6).view(-1, 1, 1, 1)
         return resized / peak
 
