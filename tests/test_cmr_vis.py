@@ -3,11 +3,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
 from lib.registry import get_script
-from lib.test.analysis.responses import collect_responses, write_responses
+from lib.test.analysis.responses import _extent, _peak, collect_responses, write_responses
 from lib.test.evaluation.datasets import get_dataset
 from lib.utils.errors import ConfigError
 
@@ -36,3 +37,11 @@ def test_frames_outside_the_tracked_range_are_refused(tiny_antiuav: Path) -> Non
     sequence = get_dataset("synth_ir_test", root=tiny_antiuav)[0]
     with pytest.raises(ConfigError, match="--frames"):
         collect_responses(sequence, tracker("cmrtrack"), [1, 99])
+
+
+def test_grid_maps_are_drawn_around_the_points_their_cells_stand_for() -> None:
+    grid = np.zeros((16, 16))
+    grid[2, 3] = 1.0
+    assert _peak(grid, 128).tolist() == [24.0, 16.0]  # cell (row 2, col 3) of 8-pixel cells: the point (24, 16)
+    assert _extent(grid, 128) == (-4.0, 124.0, 124.0, -4.0)
+    assert _extent(np.zeros((128, 128)), 128) == (0.0, 128.0, 128.0, 0.0)

@@ -107,9 +107,18 @@ def collect_responses(sequence: Sequence, tracker: BaseTracker, frames: list[int
 
 
 def _peak(grid: np.ndarray, size: int) -> np.ndarray:
-    """Crop-pixel centre of the cell holding the maximum of ``grid``."""
+    """Crop-pixel point of the cell holding the maximum of ``grid``: cell ``(i, j)`` of the score grid stands for
+    the point ``(j, i) * size / W`` (the Gaussian target's rounded-centre convention, docs/cmr.md)."""
     row, col = np.unravel_index(int(np.argmax(grid)), grid.shape)
-    return np.array([(col + 0.5) * size / grid.shape[1], (row + 0.5) * size / grid.shape[0]])
+    return np.array([col * size / grid.shape[1], row * size / grid.shape[0]])
+
+
+def _extent(grid: np.ndarray, size: int) -> tuple[float, float, float, float]:
+    """``imshow`` extent that puts each cell of ``grid`` (H, W) around its point in a (size, size) crop; a map at
+    the crop's resolution covers the crop."""
+    half_x, half_y = (0.0, 0.0) if grid.shape == (size, size) else (size / grid.shape[1] / 2,
+                                                                      size / grid.shape[0] / 2)
+    return (-half_x, size - half_x, size - half_y, -half_y)
 
 
 def response_figure(responses: FrameResponses, title: str) -> Figure:
@@ -120,7 +129,7 @@ def response_figure(responses: FrameResponses, title: str) -> Figure:
     axes[0].imshow(responses.crop, cmap="gray", vmin=0, vmax=1, extent=(0, size, size, 0))
     axes[0].set_title(f"X_t, frame {responses.frame}")
     for ax, (key, label) in zip(axes[1:], MAPS):
-        ax.imshow(responses.maps[key], cmap="inferno", extent=(0, size, size, 0))
+        ax.imshow(responses.maps[key], cmap="inferno", extent=_extent(responses.maps[key], size))
         ax.set_title(label)
     marks = [(responses.gt_centre, "o", "white", "ground truth"),
              (_peak(responses.maps["score_map_app"], size), "+", "cyan", "peak of S_t"),
