@@ -1,0 +1,51 @@
+"""Where a trained CMRTrack network's motion map peaks relative to the Gaussian target, on val batches.
+
+    python tracking/motion_alignment.py cmrtrack vit_tiny_synth --checkpoint PATH [--cfg-options KEY=VALUE ...] \
+        [--batches 8] [--seed 0]
+
+Prints the share of positive samples whose ``M_t`` peak is ``G``'s cell (``at_target``) or at most one cell away
+(``within_one``), and the mean weighted responses ``s_f`` / ``s_b``, on the config's ``DATA.VAL`` samples (not
+augmented; the same samples for every checkpoint with the same seed). ``--cfg-options`` must repeat the run's
+settings (e.g. ``MODEL.CMR.MOTION_GRID=patch`` for a run recorded with it).
+"""
+import argparse
+import itertools
+
+import _init_paths  # noqa: F401
+
+from lib.models.load_pretrained import load_pretrained
+from lib.registry import get_script
+from lib.test.analysis.alignment import measure_alignment
+from lib.train.base_functions import build_dataloaders
+from lib.utils.errors import ConfigError, run_cli
+
+
+def parse_args() -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("script", help="a script whose network returns motion_map (cmrtrack)")
+    parser.add_argument("config")
+    parser.add_argument("--checkpoint", required=True)
+    parser.add_argument("--cfg-options", nargs="+", default=None, metavar="KEY=VALUE")
+    parser.add_argument("--batches", type=int, default=8, help="val batches of TRAIN.BATCH_SIZE samples")
+    parser.add_argument("--seed", type=int, default=0)
+    return parser.parse_args()
+
+
+def main() -> int:
+    args = parse_args()
+    if args.batches < 1:
+        raise ConfigError(f"--batches must be at least 1, got {args.batches}")
+    spec = get_script(args.script)
+    cfg = spec.load_config(args.config, args.cfg_options)
+    network = spec.build_model(cfg, training=False)
+    load_pretrained(network, args.checkpoint, strict=True)
+    _, val_loader = build_dataloaders(cfg, args.seed)
+    grid = cfg.DATA.SEARCH.SIZE // cfg.MODEL.BACKBONE.STRIDE
+    result = measure_alignment(network, itertools.islice(val_loader, args.batches), grid)
+    print(" ".join(f"{key} {value:.3f}" if key != "samples" else f"samples {value:.0f}"
+                   for key, value in result.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    run_cli(main)
