@@ -43,11 +43,14 @@ def test_measure_uses_positive_samples_only() -> None:
              "history_images": torch.zeros(3, 3, 8, 8), "search_anno": BOXES,
              "positive": torch.tensor([True, False, True])}
     empty = {**batch, "positive": torch.zeros(3, dtype=torch.bool)}
-    result = measure_alignment(PeakAt(), [batch, empty, batch], grid=16)
+    result = measure_alignment(PeakAt(), [batch, empty, batch])
     assert result["samples"] == 4.0
     assert result["at_target"] == pytest.approx(0.5)  # box 0's centre is at cell (7, 7), box 2's is not
     with pytest.raises(ValueError, match="no positive sample"):
-        measure_alignment(PeakAt(), [empty], grid=16)
+        measure_alignment(PeakAt(), [empty])
+    off_grid = {**batch, "search_anno": torch.tensor([[0.94, 0.2, 0.06, 0.1]] * 3)}  # centre rounds to cell 16
+    with pytest.raises(ValueError, match="no positive sample"):
+        measure_alignment(PeakAt(), [off_grid])
 
 
 def test_cli_prints_the_statistics_of_a_checkpoint(tmp_path: Path) -> None:

@@ -138,7 +138,7 @@ def test_unknown_counterfactual_norm_names_the_key() -> None:
         CMR.build_model(tiny_cfg("MODEL.CMR.COUNTERFACTUAL_NORM=running"), training=False)
 
 
-@pytest.mark.parametrize("box", [(0.30, 0.55, 0.1, 0.12), (0.52, 0.20, 0.07, 0.05), (0.05, 0.8, 0.2, 0.15)])
+@pytest.mark.parametrize("box", [(0.30, 0.55, 0.1, 0.12), (0.52, 0.20, 0.07, 0.05), (0.05, 0.8, 0.14, 0.15)])
 def test_centred_grid_puts_a_box_where_the_target_map_peaks(box: tuple[float, float, float, float]) -> None:
     x, y, w, h = box
     pixels = torch.zeros(1, 1, 64, 64)  # a box of motion at the target's pixels, 4 pixels per cell of 16
@@ -147,7 +147,7 @@ def test_centred_grid_puts_a_box_where_the_target_map_peaks(box: tuple[float, fl
     peak = divmod(int(target.argmax()), 16)
     centred = resize_to_grid(pixels, (16, 16))[0, 0]
     assert divmod(int(centred.argmax()), 16) == peak
-    assert float(centred[peak]) == float(centred.max())
+    assert int((centred == centred.max()).sum()) == 1
 
 
 def test_patch_grid_is_area_interpolation_and_centred_grid_shifts_by_half_a_cell() -> None:
@@ -167,6 +167,11 @@ def test_motion_grid_reaches_the_encoders_and_a_bad_value_names_the_key() -> Non
     assert patch.motion_encoder.grid == "patch" and raw.motion_encoder.grid == "centred"
     with pytest.raises(ConfigError, match="MODEL.CMR.MOTION_GRID"):
         CMR.build_model(tiny_cfg("MODEL.CMR.MOTION_GRID=corner"), training=False)
+    with pytest.raises(ConfigError, match="MODEL.CMR.MOTION_INPUT_STRIDE"):  # one Phi pixel per cell
+        CMR.build_model(tiny_cfg("MODEL.CMR.MOTION_INPUT_STRIDE=8"), training=False)
+    CMR.build_model(tiny_cfg("MODEL.CMR.MOTION_INPUT_STRIDE=8", "MODEL.CMR.MOTION_GRID=patch"), training=False)
+    with pytest.raises(ValueError, match="MODEL.CMR.MOTION_GRID"):
+        resize_to_grid(torch.zeros(1, 1, 8, 8), (4, 4), "corners")
 
 
 def test_raw_difference_motion_peaks_at_one() -> None:

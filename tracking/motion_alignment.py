@@ -38,10 +38,11 @@ def main() -> int:
     spec = get_script(args.script)
     cfg = spec.load_config(args.config, args.cfg_options)
     network = spec.build_model(cfg, training=False)
+    if not hasattr(network, "motion_encoder"):
+        raise ConfigError(f"{args.script}: its network has no motion map (use cmrtrack)")
     load_pretrained(network, args.checkpoint, strict=True)
     _, val_loader = build_dataloaders(cfg, args.seed)
-    grid = cfg.DATA.SEARCH.SIZE // cfg.MODEL.BACKBONE.STRIDE
-    result = measure_alignment(network, itertools.islice(val_loader, args.batches), grid)
+    result = measure_alignment(network, itertools.islice(val_loader, args.batches))
     print(" ".join(f"{key} {value:.3f}" if key != "samples" else f"samples {value:.0f}"
                    for key, value in result.items()))
     return 0

@@ -42,7 +42,7 @@ WITHOUT_COUNTERFACTUAL = ("no_counterfactual", "raw_difference", "supervised_mot
 
 
 def _ablation(name: str, label: str, paper: tuple[float, float, float, float]) -> Variant:
-    options = ((PATCH_GRID,) if name in WITHOUT_COUNTERFACTUAL else (SEPARATE_NORM, PATCH_GRID))
+    options = (PATCH_GRID,) if name in WITHOUT_COUNTERFACTUAL else (SEPARATE_NORM, PATCH_GRID)
     return Variant(name, label, "cmrtrack", f"ablations/{name}", options, paper)
 
 
@@ -56,7 +56,7 @@ def _factual_norm(variant: Variant) -> Variant:
 def _centred_grid(variant: Variant) -> Variant:
     """``variant`` with the motion map averaged onto the score grid in windows centred on the cells' points."""
     options = tuple(option for option in variant.cfg_options if option != PATCH_GRID) + (CENTRED_GRID,)
-    return replace(variant, name=f"{variant.name}_cg", label=f"{variant.label} (centred motion grid)",
+    return replace(variant, name=f"{variant.name}_cg", label=f"{variant.label}, centred motion grid",
                    cfg_options=options)
 
 

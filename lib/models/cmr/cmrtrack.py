@@ -10,6 +10,7 @@ import torch
 from torch import nn
 
 from lib.config.core import ConfigNode
+from lib.utils.errors import ConfigError
 from lib.models.cmr.fusion import ScoreFusion
 from lib.models.cmr.motion import (COUNTERFACTUAL_NORMS, MOTION_GRIDS, DifferenceMap, MotionEvidenceEncoder,
                                    RawDifferenceMotion)
@@ -96,6 +97,19 @@ class CMRTrack(OSTrack):
         return out
 
 
+def _check_motion_grid(cfg: ConfigNode, grid: str, source: str) -> None:
+    """ConfigError unless the motion map's pixels fall into the score grid's cells ``k`` by ``k``, with ``k >= 2``
+    for ``centred`` (a window of one pixel cannot be centred on a cell's point)."""
+    if grid != "centred":
+        return
+    stride = int(cfg.MODEL.BACKBONE.STRIDE)
+    input_stride = int(cfg.MODEL.CMR.MOTION_INPUT_STRIDE) if source == "learned" else 1
+    if stride % input_stride or stride // input_stride < 2:
+        raise ConfigError(f"MODEL.CMR.MOTION_GRID=centred needs MODEL.CMR.MOTION_INPUT_STRIDE ({input_stride}) to "
+                          f"divide MODEL.BACKBONE.STRIDE ({stride}) at least twice over; use a smaller input stride "
+                          f"or MOTION_GRID=patch")
+
+
 def build_cmrtrack(cfg: ConfigNode, training: bool = True) -> CMRTrack:
     """Build CMRTrack from ``cfg``: the baseline built by :func:`build_ostrack` (pretrained weights included),
     then the plugin's modules, randomly initialised."""
@@ -103,6 +117,7 @@ def build_cmrtrack(cfg: ConfigNode, training: bool = True) -> CMRTrack:
     source = cfg.choice("MODEL.CMR.MOTION_SOURCE", MOTION_SOURCES)
     reliability = cfg.choice("MODEL.CMR.RELIABILITY", RELIABILITY_MODES)
     grid = cfg.choice("MODEL.CMR.MOTION_GRID", MOTION_GRIDS)
+    _check_motion_grid(cfg, grid, source)
     base = build_ostrack(cfg, training)
     motion_encoder = (MotionEvidenceEncoder(cmr.MOTION_HIDDEN, cmr.MOTION_INPUT_STRIDE,
                                             cfg.choice("MODEL.CMR.COUNTERFACTUAL_NORM", COUNTERFACTUAL_NORMS), grid)

@@ -1,7 +1,8 @@
 """Reliability-aware score fusion of the appearance score map ``S_t`` and the motion map ``M_t``.
 
-All maps are (B, 1, H, W) in [0, 1]. Centres are in normalised [0, 1] grid coordinates, cell ``j`` at
-``(j + 0.5) / W``.
+All maps are (B, 1, H, W) in [0, 1]. Soft-argmax centres are in normalised [0, 1] grid coordinates with cell ``j``
+at ``(j + 0.5) / W``, half a cell from the point ``j / W`` that the score map's cell stands for (docs/cmr.md); the
+fusion uses only the distance between two such centres, in which the offset cancels.
 """
 from __future__ import annotations
 

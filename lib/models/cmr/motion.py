@@ -40,10 +40,13 @@ def resize_to_grid(maps: torch.Tensor, size: tuple[int, int], grid: str = "centr
     Cell ``(i, j)`` of the score map stands for target centres near the crop point ``(j / Ws, i / Hs)`` (the
     Gaussian target ``G`` peaks at the rounded centre, a box is decoded at ``(col + dx) / Ws``), so with ``grid``
     ``centred`` each cell averages the window of ``k = H / Hs`` input pixels a side centred on that point (half a
-    pixel off for an odd ``k``; cut at the border), and H must be a multiple of Hs. With ``patch`` (the behaviour
+    pixel off for an odd ``k``), and H must be a multiple of Hs; at the border the windows of the first row and
+    column hold ``k / 2`` pixels and the last ``k / 2`` rows and columns fall in no cell (their centres round to
+    the cell beyond the grid, as G's do). With ``patch`` (the behaviour
     before ``MODEL.CMR.MOTION_GRID`` existed) each cell averages its own pixels ``[i k, (i + 1) k)``, half a cell
     from the score map's points. Identity when the map already has the grid's size.
     """
+    _check_choice("MOTION_GRID", grid, MOTION_GRIDS)
     height, width = maps.shape[-2:]
     if (height, width) == tuple(size):
         return maps

@@ -31,10 +31,9 @@ def alignment_stats(motion: torch.Tensor, heatmap: torch.Tensor) -> dict[str, to
 
 
 @torch.no_grad()
-def measure_alignment(network: nn.Module, batches: Iterable[dict[str, torch.Tensor]],
-                      grid: int) -> dict[str, float]:
-    """Means of :func:`alignment_stats` over the positive samples of ``batches``, plus ``samples`` (their
-    number); ``grid`` is the score map's side (``SEARCH.SIZE // STRIDE``)."""
+def measure_alignment(network: nn.Module, batches: Iterable[dict[str, torch.Tensor]]) -> dict[str, float]:
+    """Means of :func:`alignment_stats` over the positive samples of ``batches`` whose target map is not empty
+    (a centre that rounds to the cell beyond the grid has none), plus ``samples`` (their number)."""
     network.eval()
     collected: dict[str, list[torch.Tensor]] = {key: [] for key in STATS}
     for data in batches:
@@ -43,8 +42,12 @@ def measure_alignment(network: nn.Module, batches: Iterable[dict[str, torch.Tens
             continue
         out = network(data["template_images"][positive], data["search_images"][positive],
                       data["history_images"][positive])
-        heatmap = generate_heatmap(data["search_anno"][positive], grid).unsqueeze(1)
-        for key, values in alignment_stats(out["motion_map"].float(), heatmap).items():
+        motion = out["motion_map"].float()
+        heatmap = generate_heatmap(data["search_anno"][positive], motion.shape[-1]).unsqueeze(1)
+        kept = heatmap.flatten(1).amax(dim=1) > 0
+        if not bool(kept.any()):
+            continue
+        for key, values in alignment_stats(motion[kept], heatmap[kept]).items():
             collected[key].append(values)
     if not collected["s_f"]:
         raise ValueError("no positive sample in the batches measured")
