@@ -13,6 +13,7 @@ from torch import nn
 from conftest import write_tiny_dataset
 from lib.registry import REPO_ROOT, get_script
 from lib.test.analysis.alignment import alignment_stats, measure_alignment
+from lib.utils.errors import DataError
 from lib.utils.heatmap import generate_heatmap
 
 BOXES = torch.tensor([[0.40, 0.40, 0.12, 0.12], [0.10, 0.60, 0.2, 0.1], [0.70, 0.20, 0.1, 0.15]])
@@ -46,10 +47,10 @@ def test_measure_uses_positive_samples_only() -> None:
     result = measure_alignment(PeakAt(), [batch, empty, batch])
     assert result["samples"] == 4.0
     assert result["at_target"] == pytest.approx(0.5)  # box 0's centre is at cell (7, 7), box 2's is not
-    with pytest.raises(ValueError, match="no positive sample"):
+    with pytest.raises(DataError, match="no positive sample"):
         measure_alignment(PeakAt(), [empty])
     off_grid = {**batch, "search_anno": torch.tensor([[0.94, 0.2, 0.06, 0.1]] * 3)}  # centre rounds to cell 16
-    with pytest.raises(ValueError, match="no positive sample"):
+    with pytest.raises(DataError, match="no positive sample"):
         measure_alignment(PeakAt(), [off_grid])
 
 

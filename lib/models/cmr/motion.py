@@ -42,9 +42,9 @@ def resize_to_grid(maps: torch.Tensor, size: tuple[int, int], grid: str = "centr
     ``centred`` each cell averages the window of ``k = H / Hs`` input pixels a side centred on that point (half a
     pixel off for an odd ``k``), and H must be a multiple of Hs; at the border the windows of the first row and
     column hold ``k / 2`` pixels and the last ``k / 2`` rows and columns fall in no cell (their centres round to
-    the cell beyond the grid, as G's do). With ``patch`` (the behaviour
-    before ``MODEL.CMR.MOTION_GRID`` existed) each cell averages its own pixels ``[i k, (i + 1) k)``, half a cell
-    from the score map's points. Identity when the map already has the grid's size.
+    the cell beyond the grid, as G's do). With ``patch`` (the behaviour before ``MODEL.CMR.MOTION_GRID`` existed)
+    each cell averages its own pixels ``[i k, (i + 1) k)``, half a cell from the score map's points. Identity when
+    the map already has the grid's size.
     """
     _check_choice("MOTION_GRID", grid, MOTION_GRIDS)
     height, width = maps.shape[-2:]

@@ -12,6 +12,7 @@ import torch
 from torch import nn
 
 from lib.train.actors.cmrtrack import weighted_response
+from lib.utils.errors import DataError
 from lib.utils.heatmap import generate_heatmap
 
 STATS = ("at_target", "within_one", "s_f", "s_b")
@@ -50,7 +51,7 @@ def measure_alignment(network: nn.Module, batches: Iterable[dict[str, torch.Tens
         for key, values in alignment_stats(motion[kept], heatmap[kept]).items():
             collected[key].append(values)
     if not collected["s_f"]:
-        raise ValueError("no positive sample in the batches measured")
+        raise DataError("no positive sample with a target cell in the batches measured (more batches?)")
     result = {key: float(torch.cat(values).mean()) for key, values in collected.items()}
     result["samples"] = float(sum(len(values) for values in collected["s_f"]))
     return result
