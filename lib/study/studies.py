@@ -46,18 +46,20 @@ def _ablation(name: str, label: str, paper: tuple[float, float, float, float]) -
     return Variant(name, label, "cmrtrack", f"ablations/{name}", options, paper)
 
 
+def _switch_option(variant: Variant, old: str, new: str, suffix: str, label: str) -> Variant:
+    """``variant`` with the option ``old`` dropped and ``new`` appended, ``suffix`` added to its name."""
+    options = tuple(option for option in variant.cfg_options if option != old) + (new,)
+    return replace(variant, name=f"{variant.name}{suffix}", label=f"{variant.label}{label}", cfg_options=options)
+
+
 def _factual_norm(variant: Variant) -> Variant:
     """``variant`` with the counterfactual pass normalised by the factual batch's BatchNorm statistics."""
-    options = tuple(option for option in variant.cfg_options if option != SEPARATE_NORM) + (FACTUAL_NORM,)
-    return replace(variant, name=f"{variant.name}_fbn", label=f"{variant.label} (factual BN statistics)",
-                   cfg_options=options)
+    return _switch_option(variant, SEPARATE_NORM, FACTUAL_NORM, "_fbn", " (factual BN statistics)")
 
 
 def _centred_grid(variant: Variant) -> Variant:
     """``variant`` with the motion map averaged onto the score grid in windows centred on the cells' points."""
-    options = tuple(option for option in variant.cfg_options if option != PATCH_GRID) + (CENTRED_GRID,)
-    return replace(variant, name=f"{variant.name}_cg", label=f"{variant.label}, centred motion grid",
-                   cfg_options=options)
+    return _switch_option(variant, PATCH_GRID, CENTRED_GRID, "_cg", ", centred motion grid")
 
 
 def _search_factor_6(variant: Variant) -> Variant:

@@ -46,12 +46,13 @@ def resize_to_grid(maps: torch.Tensor, size: tuple[int, int], grid: str = "centr
     each cell averages its own pixels ``[i k, (i + 1) k)``, half a cell from the score map's points. Identity when
     the map already has the grid's size.
     """
-    _check_choice("MOTION_GRID", grid, MOTION_GRIDS)
     height, width = maps.shape[-2:]
     if (height, width) == tuple(size):
         return maps
     if grid == "patch":
         return F.interpolate(maps, size=size, mode="area")
+    if grid != "centred":
+        _check_choice("MOTION_GRID", grid, MOTION_GRIDS)
     if height % size[0] or width % size[1]:
         raise ValueError(f"MODEL.CMR.MOTION_GRID=centred: the motion map's {height}x{width} pixels are not a "
                          f"multiple of the {size[0]}x{size[1]} score grid")
