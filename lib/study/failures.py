@@ -1,0 +1,55 @@
+"""Where a study's runs lose the target: :mod:`lib.test.analysis.failures` applied to the result files of a study
+row's runs (as :mod:`lib.study.bootstrap` finds them under the study's ``--out``)."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal, Sequence
+
+from lib.registry import get_script
+from lib.study.pipeline import load_split
+from lib.study.reproduce import Budget, DecodingRule, load_records, results_folder
+from lib.study.studies import Variant
+from lib.test.analysis.failures import (ConditionCounts, FrameConditions, conditions_from_simulation,
+                                        count_conditions, simulate_benchmark_sequence)
+from lib.test.analysis.results_io import read_result_file
+from lib.utils.errors import ConfigError
+
+
+def benchmark_conditions(root: Path) -> dict[str, FrameConditions]:
+    """:class:`FrameConditions` of every sequence of the ``synth_ir_test`` split under the benchmark ``root``."""
+    return {seq.name: conditions_from_simulation(simulate_benchmark_sequence(root, seq.name))
+            for seq in load_split("synth_ir_test", root)}
+
+
+def tracked_search_factor(variant: Variant) -> float:
+    """``TEST.SEARCH_FACTOR`` that ``variant``'s runs were tracked with (its config and options)."""
+    cfg = get_script(variant.script).load_config(variant.config, list(variant.cfg_options))
+    return float(cfg.TEST.SEARCH_FACTOR)
+
+
+def row_condition_counts(variant: Variant, budget: Budget, rule: DecodingRule | None,
+                         split: Literal["test", "holdout"], conditions: dict[str, FrameConditions], out_root: Path,
+                         seeds: Sequence[int] = (), **options: float) -> tuple[list[int], ConditionCounts]:
+    """The seeds used (every recorded seed, or ``seeds``) and the condition counts summed over their runs on
+    ``split``, tracked with the default decoding (``rule`` None) or ``rule``; ``options`` go to
+    :func:`count_conditions` (``iou_threshold``, ``min_run``, ``still_px``).
+
+    Raises:
+        ConfigError: a requested seed has no record with ``budget``, or ``variant`` has none at all; as
+            :func:`results_folder`.
+        DataError: a result file is missing or malformed.
+    """
+    records = {record["seed"]: record for record in load_records(variant, budget)}
+    missing = sorted(set(seeds) - set(records))
+    if missing or not records:
+        raise ConfigError(f"{variant.name}: no record with this budget for seed "
+                          f"{', '.join(map(str, missing)) if missing else 'any'}")
+    used = sorted(set(seeds) if seeds else set(records))
+    factor = tracked_search_factor(variant)
+    total = ConditionCounts.zeros()
+    for seed in used:
+        folder = results_folder(variant, records[seed], out_root, rule, split)
+        for name, cond in conditions.items():
+            pred = read_result_file(folder / f"{name}.txt", len(cond.exist)).boxes
+            total.add(count_conditions(cond, pred, factor, **options))
+    return used, total

@@ -1,0 +1,148 @@
+"""Failure conditions: which frames a motion cue could help in, on hand-made sequences and on a study's runs."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import write_fake_results
+from lib.registry import REPO_ROOT
+from lib.study import reproduce
+from lib.study.failures import benchmark_conditions, row_condition_counts, tracked_search_factor
+from lib.study.reproduce import Budget, record_path, results_folder
+from lib.study.studies import get_study
+from lib.synthetic import FrameRange, generate_dataset
+from lib.test.analysis.failures import (CONDITIONS, FrameConditions, classify_frames, conditions_table,
+                                        count_conditions, loss_onsets, search_windows, simulate_benchmark_sequence)
+from lib.test.evaluation.datasets import get_dataset
+from lib.utils.errors import ConfigError, DataError
+
+BOX = [100.0, 100.0, 20.0, 20.0]  # centre (110, 110), s = 20
+
+
+def _conditions(n: int, **changes: np.ndarray) -> FrameConditions:
+    """A target of 20 x 20 px at BOX in all ``n`` frames, contrast 40, moving 3 px a frame, with ``changes``."""
+    base = {"exist": np.ones(n, bool), "boxes": np.tile(BOX, (n, 1)), "contrast": np.full(n, 40.0),
+            "displacement": np.full(n, 3.0)}
+    base.update(changes)
+    return FrameConditions(**base)
+
+
+def test_each_frame_gets_the_first_condition_that_holds() -> None:
+    exist = np.array([1, 1, 0, 1, 1, 1, 1, 1, 1], bool)
+    contrast = np.array([40, 40, 40, 40, 40, -5, 40, 40, -5], float)
+    displacement = np.array([0, 3, 3, 3, 3, 3, 25, 0.5, 0.5])
+    cond = _conditions(9, exist=exist, contrast=contrast, displacement=displacement)
+    pred = np.tile(BOX, (9, 1))
+    pred[3] = [400.0, 100.0, 20.0, 20.0]  # frame 4 is searched around (410, 110): 60 px a side, target outside
+    labels = classify_frames(cond, pred, factor=3.0)
+    names = [CONDITIONS[k] if k >= 0 else None for k in labels]
+    assert names == [None, "moving", None, "reappeared", "outside", "faint", "fast", "still", "faint"]
+    assert classify_frames(cond, pred, factor=40.0)[4] == CONDITIONS.index("moving")  # a 800 px window holds it
+    assert classify_frames(cond, pred, 3.0, still_px=0.1)[7] == CONDITIONS.index("moving")
+    assert classify_frames(cond, pred, 3.0, fast_px=30.0)[6] == CONDITIONS.index("moving")
+
+
+def test_the_search_window_is_centred_on_the_previous_box_with_the_trackers_side() -> None:
+    pred = np.array([[10.0, 20.0, 8.0, 2.0], [50.0, 60.0, 9.0, 4.0], [0.0, 0.0, 1.0, 1.0]])
+    windows = search_windows(pred, factor=4.0)
+    assert np.all(np.isnan(windows[0]))
+    np.testing.assert_allclose(windows[1:], [[14.0, 21.0, 16.0, 16.0], [54.5, 62.0, 24.0, 24.0]])
+
+
+def test_a_loss_starts_a_long_enough_run_of_failed_frames_and_absences_do_not_end_it() -> None:
+    failed = np.array([0, 1, 1, 0, 1, 1, 0, 1, 1, 1, 0, 1, 1], bool)
+    exist = np.array([1, 1, 1, 1, 1, 1, 0, 1, 1, 1, 1, 1, 1], bool)
+    np.testing.assert_array_equal(loss_onsets(failed, exist, min_run=3), [4, 11])  # 4-5 and 7-9 are one run
+    np.testing.assert_array_equal(loss_onsets(failed, exist, min_run=2), [1, 4, 11])
+    np.testing.assert_array_equal(loss_onsets(np.ones(4, bool), np.ones(4, bool), min_run=1), [1])  # one run
+    assert loss_onsets(np.zeros(5, bool), np.ones(5, bool)).size == 0
+
+
+def test_counts_split_the_failed_frames_and_onsets_by_condition() -> None:
+    n = 12
+    contrast = np.full(n, 40.0)
+    contrast[4:6] = 2.0  # a crossover in frames 4 and 5, where the tracker loses the target
+    cond = _conditions(n, contrast=contrast)
+    pred = np.tile(BOX, (n, 1))
+    pred[4:] = [300.0, 300.0, 20.0, 20.0]
+    counts = count_conditions(cond, pred, factor=4.0, min_run=3)
+    # frames 1-3 tracked, 4 lost in the crossover, 5-11 searched around the wrong box (outside before faint)
+    expected_frames = {"moving": 3, "faint": 1, "outside": 7}
+    for k, name in enumerate(CONDITIONS):
+        assert counts.frames[k] == expected_frames.get(name, 0)
+        assert counts.failed[k] == (0 if name == "moving" else expected_frames.get(name, 0))
+        assert counts.onsets[k] == (1 if name == "faint" else 0)
+    table = conditions_table({"t": counts}, {"t": 1})
+    assert "| t | faint | 9.1 | 100.0 | 12.5 | 1.0 |" in table and "| t | all | 100.0 | 72.7 | 100.0 | 1.0 |" in table
+    with pytest.raises(DataError, match="11 tracked boxes for a sequence of 12 frames"):
+        count_conditions(cond, pred[:-1], factor=4.0)
+
+
+@pytest.fixture(scope="module")
+def synth_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("synth") / "synth_ir"
+    generate_dataset(root, 5, [("test", 2)], FrameRange(14, 14), progress=False)
+    return root
+
+
+def test_the_simulation_is_checked_against_the_labels_on_disk(synth_root: Path, tmp_path: Path) -> None:
+    conditions = benchmark_conditions(synth_root)
+    assert sorted(conditions) == ["synth_test_0000", "synth_test_0001"]
+    labels = json.loads((synth_root / "test" / "synth_test_0001" / "IR_label.json").read_text())
+    cond = conditions["synth_test_0001"]
+    np.testing.assert_array_equal(cond.exist, np.array(labels["exist"], bool))
+    assert cond.displacement[0] == 0.0 and np.all(cond.displacement[1:] > 0.0)
+    with pytest.raises(DataError, match="not a synthetic sequence name"):
+        simulate_benchmark_sequence(synth_root, "uav_0001")
+    with pytest.raises(DataError, match="not a synthetic benchmark config"):
+        simulate_benchmark_sequence(tmp_path, "synth_test_0000")
+    copy = tmp_path / "copy"
+    (copy / "test" / "synth_test_0000").mkdir(parents=True)
+    (copy / "synth_config.json").write_text((synth_root / "synth_config.json").read_text())
+    labels = json.loads((synth_root / "test" / "synth_test_0000" / "IR_label.json").read_text())
+    labels["gt_rect"][3][0] += 1.0
+    (copy / "test" / "synth_test_0000" / "IR_label.json").write_text(json.dumps(labels))
+    with pytest.raises(DataError, match="IR_label.json: labels differ from the simulation of synth_test_0000"):
+        simulate_benchmark_sequence(copy, "synth_test_0000")
+
+
+def test_a_rows_counts_sum_over_its_recorded_runs(synth_root: Path, tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(reproduce, "RESULTS_DIR", tmp_path / "results")
+    variant = get_study("search_factor")[0]
+    assert tracked_search_factor(variant) == 6.0 and tracked_search_factor(get_study("main")[0]) == 4.0
+    sequences = get_dataset("synth_ir_test", root=synth_root)
+    out = tmp_path / "out"
+    for seed, shift in ((0, 0.0), (1, 400.0)):  # exact boxes, and boxes far to the right
+        record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(Budget()),
+                  "chosen_epoch": 12, "test": {}}
+        write_fake_results(results_folder(variant, record, out, None, "test"), sequences, shift)
+        record_path(variant, seed).parent.mkdir(parents=True, exist_ok=True)
+        record_path(variant, seed).write_text(json.dumps(record))
+    conditions = benchmark_conditions(synth_root)
+    scored_frames = sum(int(c.exist[1:].sum()) for c in conditions.values())
+    seeds, exact = row_condition_counts(variant, Budget(), None, "test", conditions, out, seeds=[0])
+    assert seeds == [0] and exact.frames.sum() == scored_frames and exact.failed.sum() == 0
+    assert exact.onsets.sum() == 0
+    seeds, both = row_condition_counts(variant, Budget(), None, "test", conditions, out, min_run=3)
+    assert seeds == [0, 1] and both.frames.sum() == 2 * scored_frames
+    assert both.failed.sum() == scored_frames and both.onsets.sum() == len(conditions)
+    with pytest.raises(ConfigError, match="ostrack_sf6: no record with this budget for seed 2"):
+        row_condition_counts(variant, Budget(), None, "test", conditions, out, seeds=[0, 2])
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--variants", "ostrack_sf6,cmrtrack"], "--variants: cmrtrack not in study 'search_factor'"),
+    (["--variants", "ostrack_sf6", "--split", "holdout"], "--split holdout: needs --holdout DIR"),
+    (["--variants", "ostrack_sf6", "--still_px", "30"], "0 <= --still_px < --fast_px")])
+def test_the_command_refuses_bad_options_with_one_line(options: list[str], message: str) -> None:
+    done = subprocess.run([sys.executable, str(REPO_ROOT / "tracking" / "failure_analysis.py"), "--study",
+                           "search_factor", *options], capture_output=True, text=True, cwd=REPO_ROOT, timeout=120)
+    assert done.returncode != 0 and done.stdout == ""
+    assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1
