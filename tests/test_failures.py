@@ -18,7 +18,7 @@ from lib.study.reproduce import Budget, record_path, results_folder
 from lib.study.studies import get_study
 from lib.synthetic import FrameRange, generate_dataset
 from lib.test.analysis.failures import (CONDITIONS, FrameConditions, classify_frames, conditions_table,
-                                        count_conditions, loss_onsets, search_windows, simulate_benchmark_sequence)
+                                        count_conditions, losses, search_windows, simulate_benchmark_sequence)
 from lib.test.evaluation.datasets import get_dataset
 from lib.utils.errors import ConfigError, DataError
 
@@ -34,15 +34,15 @@ def _conditions(n: int, **changes: np.ndarray) -> FrameConditions:
 
 
 def test_each_frame_gets_the_first_condition_that_holds() -> None:
-    exist = np.array([1, 1, 0, 1, 1, 1, 1, 1, 1], bool)
-    contrast = np.array([40, 40, 40, 40, 40, -5, 40, 40, -5], float)
-    displacement = np.array([0, 3, 3, 3, 3, 3, 25, 0.5, 0.5])
-    cond = _conditions(9, exist=exist, contrast=contrast, displacement=displacement)
-    pred = np.tile(BOX, (9, 1))
+    exist = np.array([1, 1, 0, 1, 1, 1, 1, 1, 1, 1], bool)
+    contrast = np.array([40, 40, 40, 40, 40, -5, 40, 40, -5, -20], float)
+    displacement = np.array([0, 3, 3, 3, 3, 3, 25, 0.5, 0.5, 25])
+    cond = _conditions(10, exist=exist, contrast=contrast, displacement=displacement)
+    pred = np.tile(BOX, (10, 1))
     pred[3] = [400.0, 100.0, 20.0, 20.0]  # frame 4 is searched around (410, 110): 60 px a side, target outside
     labels = classify_frames(cond, pred, factor=3.0)
     names = [CONDITIONS[k] if k >= 0 else None for k in labels]
-    assert names == [None, "moving", None, "reappeared", "outside", "faint", "fast", "still", "faint"]
+    assert names == [None, "moving", None, "reappeared", "outside", "faint", "fast", "still", "faint", "inverted"]
     assert classify_frames(cond, pred, factor=40.0)[4] == CONDITIONS.index("moving")  # a 800 px window holds it
     assert classify_frames(cond, pred, 3.0, still_px=0.1)[7] == CONDITIONS.index("moving")
     assert classify_frames(cond, pred, 3.0, fast_px=30.0)[6] == CONDITIONS.index("moving")
@@ -58,10 +58,16 @@ def test_the_search_window_is_centred_on_the_previous_box_with_the_trackers_side
 def test_a_loss_starts_a_long_enough_run_of_failed_frames_and_absences_do_not_end_it() -> None:
     failed = np.array([0, 1, 1, 0, 1, 1, 0, 1, 1, 1, 0, 1, 1], bool)
     exist = np.array([1, 1, 1, 1, 1, 1, 0, 1, 1, 1, 1, 1, 1], bool)
-    np.testing.assert_array_equal(loss_onsets(failed, exist, min_run=3), [4, 11])  # 4-5 and 7-9 are one run
-    np.testing.assert_array_equal(loss_onsets(failed, exist, min_run=2), [1, 4, 11])
-    np.testing.assert_array_equal(loss_onsets(np.ones(4, bool), np.ones(4, bool), min_run=1), [1])  # one run
-    assert loss_onsets(np.zeros(5, bool), np.ones(5, bool)).size == 0
+    onsets, lengths = losses(failed, exist, min_run=3)  # 4-5 and 7-9 are one run; 11-12 reaches the end
+    np.testing.assert_array_equal(onsets, [4, 11])
+    np.testing.assert_array_equal(lengths, [5, 2])
+    onsets, lengths = losses(failed, exist, min_run=2)
+    np.testing.assert_array_equal(onsets, [1, 4, 11])
+    np.testing.assert_array_equal(lengths, [2, 5, 2])
+    onsets, lengths = losses(np.ones(4, bool), np.ones(4, bool), min_run=1)  # frame 0 is never failed
+    np.testing.assert_array_equal(onsets, [1])
+    np.testing.assert_array_equal(lengths, [3])
+    assert all(a.size == 0 for a in losses(np.zeros(5, bool), np.ones(5, bool)))
 
 
 def test_counts_split_the_failed_frames_and_onsets_by_condition() -> None:
@@ -78,8 +84,10 @@ def test_counts_split_the_failed_frames_and_onsets_by_condition() -> None:
         assert counts.frames[k] == expected_frames.get(name, 0)
         assert counts.failed[k] == (0 if name == "moving" else expected_frames.get(name, 0))
         assert counts.onsets[k] == (1 if name == "faint" else 0)
+        assert counts.loss_frames[k] == (8 if name == "faint" else 0)
     table = conditions_table({"t": counts}, {"t": 1})
-    assert "| t | faint | 9.1 | 100.0 | 12.5 | 1.0 |" in table and "| t | all | 100.0 | 72.7 | 100.0 | 1.0 |" in table
+    assert "| t | faint | 9.1 | 100.0 | 12.5 | 1.0 | 8.0 |" in table
+    assert "| t | all | 100.0 | 72.7 | 100.0 | 1.0 | 8.0 |" in table and "| t | still | 0.0 | - | 0.0 | 0.0 | - |" in table
     with pytest.raises(DataError, match="11 tracked boxes for a sequence of 12 frames"):
         count_conditions(cond, pred[:-1], factor=4.0)
 
@@ -129,10 +137,11 @@ def test_a_rows_counts_sum_over_its_recorded_runs(synth_root: Path, tmp_path: Pa
     scored_frames = sum(int(c.exist[1:].sum()) for c in conditions.values())
     seeds, exact = row_condition_counts(variant, Budget(), None, "test", conditions, out, seeds=[0])
     assert seeds == [0] and exact.frames.sum() == scored_frames and exact.failed.sum() == 0
-    assert exact.onsets.sum() == 0
+    assert exact.onsets.sum() == 0 and exact.loss_frames.sum() == 0
     seeds, both = row_condition_counts(variant, Budget(), None, "test", conditions, out, min_run=3)
     assert seeds == [0, 1] and both.frames.sum() == 2 * scored_frames
     assert both.failed.sum() == scored_frames and both.onsets.sum() == len(conditions)
+    assert both.loss_frames.sum() == scored_frames  # seed 1 loses each sequence at frame 1 for good
     with pytest.raises(ConfigError, match="ostrack_sf6: no record with this budget for seed 2"):
         row_condition_counts(variant, Budget(), None, "test", conditions, out, seeds=[0, 2])
 

@@ -2,7 +2,7 @@
 
     python tracking/failure_analysis.py --study search_factor --variants ostrack_sf6,cmrtrack_fbn_cg_sf6 \
         [--epochs 24 --eval_every 2] [--rules default] [--seeds 0,1,2] [--split test|holdout] \
-        [--data data/synth_ir] [--holdout data/synth_ir_holdout] [--iou 0.5] [--min_run 5] [--still_px 1.0] [--fast_px 20]
+        [--data data/synth_ir] [--holdout data/synth_ir_holdout] [--iou 0.5] [--min_run 5] [--still_px 1.0] [--fast_px 20] [--write FILE]
 
 Reads the result files of each row's runs (under ``--out``, where ``tracking/reproduce.py`` tracked them; a fresh
 clone does not have them), re-simulates the synthetic sequences to know, per frame, whether the target had just
@@ -24,6 +24,7 @@ from lib.study.studies import STUDIES, get_study
 from lib.test.analysis.failures import FAST_PX, conditions_table
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
+from lib.utils.io import atomic_write_text
 
 
 def parse_args() -> argparse.Namespace:
@@ -41,6 +42,7 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--min_run", type=int, default=5, help="failed frames in a row that make a loss")
     parser.add_argument("--still_px", type=float, default=1.0, help="a target moving less than this is still")
     parser.add_argument("--fast_px", type=float, default=FAST_PX, help="a target moving at least this is fast")
+    parser.add_argument("--write", default=None, help="also write the printed report to this markdown file")
     return parser.parse_args()
 
 
@@ -62,15 +64,20 @@ def main() -> int:
     budget, seeds, out_root = budget_from_args(args), parse_seeds(args.seeds), Path(args.out).resolve()
     options = {"iou_threshold": args.iou, "min_run": args.min_run, "still_px": args.still_px,
                "fast_px": args.fast_px}
+    sections = []
     for rule in parse_rules(args.rules):
-        counts, runs = {}, {}
+        counts, runs, lines = {}, {}, []
         for name in names:
             used, counts[rows[name].label] = row_condition_counts(rows[name], budget, rule, args.split, conditions,
                                                                  out_root, seeds, **options)
             runs[rows[name].label] = len(used)
-            print(f"{rows[name].label}: seeds {','.join(map(str, used))}")
-        print(f"\n{'default decoding' if rule is None else rule.label}, {args.split}, {len(conditions)} sequences\n")
-        print(conditions_table(counts, runs))
+            lines.append(f"- {rows[name].label}: seeds {','.join(map(str, used))}")
+        title = f"{'default decoding' if rule is None else rule.label}, {args.split}, {len(conditions)} sequences"
+        sections.append(f"### {title}\n\n" + "\n".join(lines) + "\n\n" + conditions_table(counts, runs))
+    report = "\n".join(sections)
+    if args.write:
+        atomic_write_text(args.write, report)
+    print(report)
     return 0
 
 

@@ -10,6 +10,8 @@ holds (image pixels; ``s = sqrt(w h)`` of the ground-truth box):
   neither the appearance nor the motion cue sees it;
 - ``faint``: the target's contrast is below :data:`lib.synthetic.attributes.TC_LEVEL` grey levels in magnitude
   (crossover), so it is nearly invisible in ``X_t`` and in ``D_t`` alike;
+- ``inverted``: its contrast is at most ``-TC_LEVEL`` (a crossover held below zero): a dark blob where the
+  appearance model learned a warm one, while ``D_t = |X_t - X_{t-1}|`` shows it as it shows a warm target;
 - ``fast``: the target's image centre moved by at least ``fast_px`` since ``t - 1`` (a dash or a camera shake;
   20 px is the FM attribute's step), so ``D_t`` shows it at two places, one of them the window's centre;
 - ``still``: it moved by less than ``still_px``, so ``D_t`` shows no target motion;
@@ -36,7 +38,7 @@ from lib.synthetic.writer import CONFIG_FILE
 from lib.test.analysis.metrics import box_iou
 from lib.utils.errors import DataError
 
-CONDITIONS = ("reappeared", "outside", "faint", "fast", "still", "moving")
+CONDITIONS = ("reappeared", "outside", "faint", "inverted", "fast", "still", "moving")
 FAST_PX = 20.0  # the FM attribute's per-frame displacement (lib/synthetic/attributes.py)
 _NAME = re.compile(r"^synth_([a-z]+)_(\d{4})$")
 
@@ -125,33 +127,34 @@ def classify_frames(cond: FrameConditions, pred: np.ndarray, factor: float, stil
     with np.errstate(invalid="ignore"):
         inside = np.all(np.abs(centre - windows[:, :2]) <= 0.5 * windows[:, 2:], axis=1)
     previous = np.concatenate([[True], cond.exist[:-1]])
-    rules = [~previous, ~inside, np.abs(cond.contrast) < TC_LEVEL, cond.displacement >= fast_px,
-             cond.displacement < still_px]
+    rules = [~previous, ~inside, np.abs(cond.contrast) < TC_LEVEL, cond.contrast <= -TC_LEVEL,
+             cond.displacement >= fast_px, cond.displacement < still_px]
     for t in range(1, n):
         if cond.exist[t]:
             labels[t] = next((k for k, rule in enumerate(rules) if rule[t]), len(rules))
     return labels
 
 
-def loss_onsets(failed: np.ndarray, exist: np.ndarray, min_run: int = 5) -> np.ndarray:
-    """(K,) frame indices where a loss begins (module docstring), from (N,) bool ``failed`` and ``exist``. Runs
-    are counted over the frames where the target exists (an absence does not end one); frame 0 (initialised with
-    the ground truth) never starts one."""
-    frames = np.flatnonzero(exist[1:]) + 1
-    onsets = []
-    start, length = -1, 0
-    for t in frames:
+def losses(failed: np.ndarray, exist: np.ndarray, min_run: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """``(onsets, lengths)``, two (K,) int arrays: the frame where each loss begins (module docstring) and its
+    number of failed frames, from (N,) bool ``failed`` and ``exist``. Runs are counted over the frames where the
+    target exists (an absence does not end one); frame 0 (initialised with the ground truth) never starts one."""
+    starts, lengths = [], []
+    length = 0
+    for t in np.flatnonzero(exist[1:]) + 1:
         if not failed[t]:
+            if length >= min_run:
+                lengths.append(length)
+            elif length:
+                starts.pop()
             length = 0
             continue
         if length == 0:
-            start = t
+            starts.append(t)
         length += 1
-        if length == min_run:
-            onsets.append(start)
-    if 0 < length < min_run:
-        onsets.append(start)
-    return np.array(onsets, dtype=np.int64)
+    if length:
+        lengths.append(length)
+    return np.array(starts, dtype=np.int64), np.array(lengths, dtype=np.int64)
 
 
 @dataclass
@@ -162,21 +165,23 @@ class ConditionCounts:
         frames: (C,) frames in each condition.
         failed: (C,) of them failed.
         onsets: (C,) loss onsets in each condition.
+        loss_frames: (C,) failed frames of the losses that began in each condition.
     """
 
     frames: np.ndarray
     failed: np.ndarray
     onsets: np.ndarray
+    loss_frames: np.ndarray
 
     @classmethod
     def zeros(cls) -> "ConditionCounts":
-        size = len(CONDITIONS)
-        return cls(np.zeros(size, np.int64), np.zeros(size, np.int64), np.zeros(size, np.int64))
+        return cls(*(np.zeros(len(CONDITIONS), np.int64) for _ in range(4)))
 
     def add(self, other: "ConditionCounts") -> None:
         self.frames += other.frames
         self.failed += other.failed
         self.onsets += other.onsets
+        self.loss_frames += other.loss_frames
 
 
 def count_conditions(cond: FrameConditions, pred: np.ndarray, factor: float, iou_threshold: float = 0.5,
@@ -186,30 +191,35 @@ def count_conditions(cond: FrameConditions, pred: np.ndarray, factor: float, iou
         raise DataError(f"{len(pred)} tracked boxes for a sequence of {len(cond.boxes)} frames")
     labels = classify_frames(cond, pred, factor, still_px, fast_px)
     failed = (box_iou(pred, cond.boxes) < iou_threshold) & cond.exist
-    onsets = loss_onsets(failed, cond.exist, min_run)
+    onsets, lengths = losses(failed, cond.exist, min_run)
     size = len(CONDITIONS)
     scored = labels >= 0
     return ConditionCounts(frames=np.bincount(labels[scored], minlength=size),
                            failed=np.bincount(labels[scored & failed], minlength=size),
-                           onsets=np.bincount(labels[onsets], minlength=size))
+                           onsets=np.bincount(labels[onsets], minlength=size),
+                           loss_frames=np.bincount(labels[onsets], weights=lengths, minlength=size).astype(np.int64))
 
 
 def _share(part: float, whole: float) -> str:
     return "-" if whole == 0 else f"{100.0 * part / whole:.1f}"
 
 
+def _mean(total: float, count: float) -> str:
+    return "-" if count == 0 else f"{total / count:.1f}"
+
+
 def conditions_table(counts: dict[str, ConditionCounts], runs: dict[str, int]) -> str:
     """Markdown table: per tracker and condition, the share of frames, the failure rate, the share of all failed
-    frames, and the loss onsets per run (``runs[name]`` runs summed into ``counts[name]``)."""
+    frames, the loss onsets per run (``runs[name]`` runs summed into ``counts[name]``) and the mean length of the
+    losses that began there, in failed frames."""
     lines = ["| tracker | condition | frames % | failed % of its frames | % of all failed frames | "
-             "loss onsets per run |", "|---|---|---:|---:|---:|---:|"]
+             "loss onsets per run | mean loss length (frames) |", "|---|---|---:|---:|---:|---:|---:|"]
     for name, c in counts.items():
         total_frames, total_failed = int(c.frames.sum()), int(c.failed.sum())
         for k, condition in enumerate(CONDITIONS):
             lines.append(f"| {name} | {condition} | {_share(c.frames[k], total_frames)} | "
                          f"{_share(c.failed[k], c.frames[k])} | {_share(c.failed[k], total_failed)} | "
-                         f"{c.onsets[k] / runs[name]:.1f} |")
+                         f"{c.onsets[k] / runs[name]:.1f} | {_mean(c.loss_frames[k], c.onsets[k])} |")
         lines.append(f"| {name} | all | 100.0 | {_share(total_failed, total_frames)} | 100.0 | "
-                     f"{c.onsets.sum() / runs[name]:.1f} |")
+                     f"{c.onsets.sum() / runs[name]:.1f} | {_mean(c.loss_frames.sum(), c.onsets.sum())} |")
     return "\n".join(lines) + "\n"
-
