@@ -13,7 +13,7 @@ import pytest
 from conftest import write_fake_results, write_tiny_dataset
 from lib.registry import REPO_ROOT
 from lib.study import reproduce
-from lib.study.bootstrap import bootstrap_table, paired_differences
+from lib.study.bootstrap import bootstrap_table, paired_differences, parse_attribute
 from lib.study.reproduce import DECODING_RULES, Budget, record_path, results_folder
 from lib.study.studies import get_study
 from lib.test.analysis.bootstrap import paired_bootstrap
@@ -131,6 +131,25 @@ def test_paired_differences_are_the_per_sequence_auc_gaps_of_each_seed(study_run
     assert "- (one seed)" in one_seed and f"{rule_diffs.mean():+.1f}" in one_seed
 
 
+def test_an_attribute_keeps_the_columns_of_the_sequences_with_or_without_its_flag(study_runs: dict) -> None:
+    env = study_runs  # the tiny test split: seq_000 and seq_002 have OV, seq_001 has OC
+    args = (env["full"], env["baseline"], Budget(), "test", None, env["out"], env["root"])
+    _, every = paired_differences(*args)
+    _, with_ov = paired_differences(*args, attribute=parse_attribute("OV"))
+    _, without_ov = paired_differences(*args, attribute=parse_attribute("OV=0"))
+    np.testing.assert_array_equal(with_ov, every[:, [0, 2]])
+    np.testing.assert_array_equal(without_ov, every[:, [1]])
+    table = bootstrap_table(*args[:3], [None], {"test": env["root"]}, env["out"], resamples=200,
+                            attribute=("OV", True))
+    assert "sequences with OV" in table and f"{every[:, [0, 2]].mean():+.1f}" in table
+    with pytest.raises(ConfigError, match="no sequence of the test split has TC"):
+        paired_differences(*args, attribute=("TC", True))
+    assert parse_attribute("") is None and parse_attribute("DBC=1") == ("DBC", True)
+    for bad in ("XX", "TC=2", "tc"):
+        with pytest.raises(ConfigError, match="--attribute: .* must be FLAG or FLAG=0/1"):
+            parse_attribute(bad)
+
+
 def test_a_folder_that_does_not_give_its_records_score_or_a_missing_seed_is_refused(study_runs: dict) -> None:
     env = study_runs
     args = (env["full"], env["baseline"], Budget(), "test")
@@ -168,7 +187,8 @@ def test_a_folder_that_does_not_give_its_records_score_or_a_missing_seed_is_refu
     (["--variant", "cmrtrack", "--rules", "default,best"], "--rules: unknown rule 'best'"),
     (["--variant", "cmrtrack_sf6"], "--variant: 'cmrtrack_sf6' not in study 'main'"),
     (["--variant", "cmrtrack", "--seeds", "0,x"], "--seeds: expected comma-separated integers"),
-    (["--variant", "cmrtrack", "--level", "95"], "--level in (0, 1)")])
+    (["--variant", "cmrtrack", "--level", "95"], "--level in (0, 1)"),
+    (["--variant", "cmrtrack", "--attribute", "XX"], "--attribute: 'XX' must be FLAG or FLAG=0/1")])
 def test_the_command_refuses_bad_options_with_one_line(options: list[str], message: str) -> None:
     done = subprocess.run([sys.executable, str(REPO_ROOT / "tracking" / "study_bootstrap.py"), "--study", "main",
                            *options], capture_output=True, text=True, cwd=REPO_ROOT, timeout=120)

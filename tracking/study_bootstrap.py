@@ -2,7 +2,7 @@
 
     python tracking/study_bootstrap.py --study search_factor --variant cmrtrack_sf6 [--reference ostrack_sf6]
         [--epochs 24 --eval_every 2] [--rules default,large_val,last_epoch] [--seeds 0,1,2]
-        [--holdout data/synth_ir_holdout] [--resamples 10000] [--level 0.95] [--threshold 5]
+        [--holdout data/synth_ir_holdout] [--resamples 10000] [--level 0.95] [--threshold 5] [--attribute TC|TC=0]
 
 Reads the result files of the study's runs (under ``--out``, where ``tracking/reproduce.py`` tracked them; a fresh
 clone does not have them), checks that they give the scores of the runs' records, and prints, per decoding rule
@@ -15,7 +15,7 @@ from pathlib import Path
 import _init_paths  # noqa: F401
 
 from lib.registry import REPO_ROOT
-from lib.study.bootstrap import bootstrap_table
+from lib.study.bootstrap import bootstrap_table, parse_attribute
 from lib.study.cli import add_budget_arguments, add_rules_argument, budget_from_args
 from lib.study.reproduce import parse_rules, parse_seeds, reference_variant
 from lib.study.studies import STUDIES, get_study
@@ -36,6 +36,8 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--holdout", default=None, help="held-out benchmark folder: also bootstrap its scores")
     parser.add_argument("--resamples", type=int, default=10000)
     parser.add_argument("--level", type=float, default=0.95, help="coverage of the intervals")
+    parser.add_argument("--attribute", default="",
+                        help="only the sequences with this flag (TC) or without it (TC=0); default: all")
     parser.add_argument("--threshold", type=float, default=5.0,
                         help="report the share of sequence resamples >= this ΔAUC")
     return parser.parse_args()
@@ -51,13 +53,14 @@ def main() -> int:
     if args.resamples < 1 or not 0.0 < args.level < 1.0:
         raise ConfigError(f"--resamples must be >= 1 and --level in (0, 1), got {args.resamples} and {args.level}")
     rules = parse_rules(args.rules)
+    attribute = parse_attribute(args.attribute)
     seeds = parse_seeds(args.seeds)
     roots = {"test": Path(args.data).resolve() if args.data else env_settings().synth_ir_dir}
     if args.holdout:
         roots["holdout"] = Path(args.holdout).resolve()
     budget = budget_from_args(args)
     print(bootstrap_table(variants[args.variant], variants[reference_name], budget, rules, roots,
-                          Path(args.out).resolve(), seeds, args.resamples, args.level, args.threshold))
+                          Path(args.out).resolve(), seeds, args.resamples, args.level, args.threshold, attribute))
     return 0
 
 

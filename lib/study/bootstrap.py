@@ -19,6 +19,7 @@ from lib.study.reproduce import Budget, DecodingRule, load_records, record_path,
 from lib.study.studies import Variant
 from lib.test.analysis.bootstrap import check_bootstrap_options, paired_bootstrap
 from lib.test.analysis.report import evaluate_trackers, markdown_table
+from lib.utils.antiuav_io import ATTRIBUTES
 from lib.utils.errors import ConfigError, DataError
 
 SPLIT_LABELS = {"test": "test split", "holdout": "held-out set"}
@@ -26,12 +27,37 @@ DEFAULT_LABEL = "checkpoint chosen on the study's val split, default decoding"
 _TOLERANCE = 1e-6
 
 
+def parse_attribute(text: str) -> tuple[str, bool] | None:
+    """``""`` -> None (every sequence); ``"TC"`` -> ``("TC", True)`` (the sequences with the flag); ``"TC=0"``
+    -> ``("TC", False)`` (those without it). ConfigError names ``--attribute`` for anything else."""
+    if not text:
+        return None
+    name, sep, value = text.partition("=")
+    if name not in ATTRIBUTES or (sep and value not in ("0", "1")):
+        raise ConfigError(f"--attribute: {text!r} must be FLAG or FLAG=0/1 with FLAG one of {', '.join(ATTRIBUTES)}")
+    return name, value != "0"
+
+
+def _attribute_mask(sequences: list, attribute: tuple[str, bool], split: str) -> np.ndarray:
+    """(S,) bool: the sequences whose flag ``attribute[0]`` equals ``attribute[1]``."""
+    name, wanted = attribute
+    missing = [seq.name for seq in sequences if seq.attributes is None]
+    if missing:
+        raise DataError(f"{missing[0]}: no attribute file (att/{missing[0]}.txt) to select {name} on")
+    mask = np.array([seq.attributes[name] == wanted for seq in sequences])
+    if not mask.any():
+        raise ConfigError(f"--attribute: no sequence of the {SPLIT_LABELS[split]} {'has' if wanted else 'lacks'} {name}")
+    return mask
+
+
 def paired_differences(variant: Variant, reference: Variant, budget: Budget, split: Literal["test", "holdout"],
-                       rule: DecodingRule | None, out_root: Path, root: Path,
-                       seeds: Sequence[int] = ()) -> tuple[list[int], np.ndarray]:
+                       rule: DecodingRule | None, out_root: Path, root: Path, seeds: Sequence[int] = (),
+                       attribute: tuple[str, bool] | None = None) -> tuple[list[int], np.ndarray]:
     """The seeds (ascending) that both variants have a record of with ``budget`` (only ``seeds`` when given) and
     the (R, S) per-sequence AUC differences, variant - reference in AUC points, on ``split`` (the
-    ``synth_ir_test`` split of the benchmark at ``root``) with the default decoding (``rule`` None) or ``rule``.
+    ``synth_ir_test`` split of the benchmark at ``root``) with the default decoding (``rule`` None) or ``rule``;
+    with ``attribute`` (see :func:`parse_attribute`) only the S sequences that have (or lack) that flag, after the
+    folders' scores were checked on all of them.
 
     Raises:
         ConfigError: ``variant`` is ``reference``; no common seed, a requested seed without a record, a record
@@ -62,7 +88,8 @@ def paired_differences(variant: Variant, reference: Variant, budget: Budget, spl
                 raise DataError(f"{folders[v.name]}: its results score {scored:.4f} AUC, "
                                 f"{record_path(v, seed, budget).name} says {stored:.4f}")
         rows.append(100.0 * report.auc_differences(variant.name))
-    return chosen, np.stack(rows)
+    diffs = np.stack(rows)
+    return chosen, diffs if attribute is None else diffs[:, _attribute_mask(sequences, attribute, split)]
 
 
 def _interval(bounds: tuple[float, float] | None) -> str:
@@ -71,10 +98,11 @@ def _interval(bounds: tuple[float, float] | None) -> str:
 
 def bootstrap_table(variant: Variant, reference: Variant, budget: Budget, rules: Sequence[DecodingRule | None],
                     roots: dict[str, Path], out_root: Path, seeds: Sequence[int] = (), resamples: int = 10000,
-                    level: float = 0.95, threshold: float = 5.0) -> str:
+                    level: float = 0.95, threshold: float = 5.0, attribute: tuple[str, bool] | None = None) -> str:
     """A title line and a markdown table: for each decoding rule (``None``: the study's default) and split of
     ``roots`` (``test`` and/or ``holdout`` -> benchmark folder), the paired ΔAUC of ``variant`` over
-    ``reference``, its bootstrap intervals and the share of sequence resamples at or above ``threshold`` points.
+    ``reference``, its bootstrap intervals and the share of sequence resamples at or above ``threshold`` points;
+    ``attribute`` restricts the sequences as in :func:`paired_differences`.
 
     Raises:
         ConfigError: nothing to do (no rule or no split), and as :func:`paired_differences`.
@@ -86,7 +114,8 @@ def bootstrap_table(variant: Variant, reference: Variant, budget: Budget, rules:
     rows = []
     for rule in rules:
         for split, root in roots.items():
-            used, diffs = paired_differences(variant, reference, budget, split, rule, out_root, root, seeds)
+            used, diffs = paired_differences(variant, reference, budget, split, rule, out_root, root, seeds,
+                                             attribute)
             result = paired_bootstrap(diffs, resamples, level, thresholds=(threshold,))
             rows.append([DEFAULT_LABEL if rule is None else rule.label, SPLIT_LABELS[split],
                          ",".join(map(str, used)), str(result.num_sequences), f"{result.mean:+.1f}",
@@ -97,4 +126,6 @@ def bootstrap_table(variant: Variant, reference: Variant, budget: Budget, rules:
               f"{percent} interval, sequences resampled", f"{percent} interval, seeds and sequences resampled",
               f"sequence resamples >= {threshold:+g}"]
     title = f"ΔAUC = {variant.label} - {reference.label} (paired by seed), {resamples} resamples"
+    if attribute is not None:
+        title += f", sequences {'with' if attribute[1] else 'without'} {attribute[0]}"
     return f"{title}\n\n{markdown_table(header, rows)}"
