@@ -13,7 +13,7 @@ import pytest
 from conftest import write_fake_results, write_tiny_dataset
 from lib.registry import REPO_ROOT
 from lib.study import reproduce
-from lib.study.bootstrap import bootstrap_table, paired_differences, parse_attribute
+from lib.study.bootstrap import bootstrap_table, paired_differences, paired_sequence_aucs, parse_attribute
 from lib.study.reproduce import DECODING_RULES, Budget, record_path, results_folder
 from lib.study.studies import get_study
 from lib.test.analysis.bootstrap import paired_bootstrap
@@ -142,6 +142,10 @@ def test_an_attribute_keeps_the_columns_of_the_sequences_with_or_without_its_fla
     table = bootstrap_table(*args[:3], [None], {"test": env["root"]}, env["out"], resamples=200,
                             attribute=("OV", True))
     assert "sequences with OV" in table and f"{every[:, [0, 2]].mean():+.1f}" in table
+    seeds, own, base = paired_sequence_aucs(*args, attribute=("OV", True))
+    np.testing.assert_allclose(own - base, with_ov)
+    assert np.all(base > own) and f"| {base.mean():.1f} " in table and f"| {own.mean():.1f} " in table
+    assert "AUC of ostrack" in table and "AUC of cmrtrack" in table
     with pytest.raises(ConfigError, match="no sequence of the test split has TC"):
         paired_differences(*args, attribute=("TC", True))
     assert parse_attribute("") is None and parse_attribute("DBC=1") == ("DBC", True)

@@ -50,14 +50,14 @@ def _attribute_mask(sequences: list, attribute: tuple[str, bool], split: str) ->
     return mask
 
 
-def paired_differences(variant: Variant, reference: Variant, budget: Budget, split: Literal["test", "holdout"],
-                       rule: DecodingRule | None, out_root: Path, root: Path, seeds: Sequence[int] = (),
-                       attribute: tuple[str, bool] | None = None) -> tuple[list[int], np.ndarray]:
+def paired_sequence_aucs(variant: Variant, reference: Variant, budget: Budget, split: Literal["test", "holdout"],
+                         rule: DecodingRule | None, out_root: Path, root: Path, seeds: Sequence[int] = (),
+                         attribute: tuple[str, bool] | None = None) -> tuple[list[int], np.ndarray, np.ndarray]:
     """The seeds (ascending) that both variants have a record of with ``budget`` (only ``seeds`` when given) and
-    the (R, S) per-sequence AUC differences, variant - reference in AUC points, on ``split`` (the
-    ``synth_ir_test`` split of the benchmark at ``root``) with the default decoding (``rule`` None) or ``rule``;
-    with ``attribute`` (see :func:`parse_attribute`) only the S sequences that have (or lack) that flag, after the
-    folders' scores were checked on all of them.
+    the (R, S) per-sequence AUCs of ``variant`` and of ``reference`` in AUC points, row ``r`` the runs of seed
+    ``r``, on ``split`` (the ``synth_ir_test`` split of the benchmark at ``root``) with the default decoding
+    (``rule`` None) or ``rule``; with ``attribute`` (see :func:`parse_attribute`) only the S sequences that have
+    (or lack) that flag, after the folders' scores were checked on all of them.
 
     Raises:
         ConfigError: ``variant`` is ``reference``; no common seed, a requested seed without a record, a record
@@ -77,19 +77,30 @@ def paired_differences(variant: Variant, reference: Variant, budget: Budget, spl
         raise ConfigError(f"no seed with records of both {variant.name} and {reference.name} with this budget")
     sequences = load_split("synth_ir_test", root)
     rule_name = None if rule is None else rule.name
-    rows = []
+    rows: dict[str, list[np.ndarray]] = {variant.name: [], reference.name: []}
     for seed in chosen:
         pair = ((reference, references[seed]), (variant, records[seed]))
         folders = {v.name: results_folder(v, record, out_root, rule, split) for v, record in pair}
-        report = evaluate_trackers(sequences, folders, baseline=reference.name)
+        report = evaluate_trackers(sequences, folders)
         for v, record in pair:
-            scored, stored = 100.0 * report.trackers[v.name].overall.auc, rule_aucs(record, rule_name)[split]
+            tracker = report.trackers[v.name]
+            scored, stored = 100.0 * tracker.overall.auc, rule_aucs(record, rule_name)[split]
             if abs(scored - stored) > _TOLERANCE:
                 raise DataError(f"{folders[v.name]}: its results score {scored:.4f} AUC, "
                                 f"{record_path(v, seed, budget).name} says {stored:.4f}")
-        rows.append(100.0 * report.auc_differences(variant.name))
-    diffs = np.stack(rows)
-    return chosen, diffs if attribute is None else diffs[:, _attribute_mask(sequences, attribute, split)]
+            rows[v.name].append(np.array([100.0 * tracker.sequences[s].auc for s in report.sequence_names]))
+    keep = slice(None) if attribute is None else _attribute_mask(sequences, attribute, split)
+    return chosen, np.stack(rows[variant.name])[:, keep], np.stack(rows[reference.name])[:, keep]
+
+
+def paired_differences(variant: Variant, reference: Variant, budget: Budget, split: Literal["test", "holdout"],
+                       rule: DecodingRule | None, out_root: Path, root: Path, seeds: Sequence[int] = (),
+                       attribute: tuple[str, bool] | None = None) -> tuple[list[int], np.ndarray]:
+    """The seeds and the (R, S) per-sequence AUC differences, variant - reference in AUC points, of
+    :func:`paired_sequence_aucs` (same arguments and errors)."""
+    chosen, own, base = paired_sequence_aucs(variant, reference, budget, split, rule, out_root, root, seeds,
+                                             attribute)
+    return chosen, own - base
 
 
 def _interval(bounds: tuple[float, float] | None) -> str:
@@ -114,15 +125,17 @@ def bootstrap_table(variant: Variant, reference: Variant, budget: Budget, rules:
     rows = []
     for rule in rules:
         for split, root in roots.items():
-            used, diffs = paired_differences(variant, reference, budget, split, rule, out_root, root, seeds,
-                                             attribute)
-            result = paired_bootstrap(diffs, resamples, level, thresholds=(threshold,))
+            used, own, base = paired_sequence_aucs(variant, reference, budget, split, rule, out_root, root, seeds,
+                                                   attribute)
+            result = paired_bootstrap(own - base, resamples, level, thresholds=(threshold,))
             rows.append([DEFAULT_LABEL if rule is None else rule.label, SPLIT_LABELS[split],
-                         ",".join(map(str, used)), str(result.num_sequences), f"{result.mean:+.1f}",
+                         ",".join(map(str, used)), str(result.num_sequences), f"{base.mean():.1f}",
+                         f"{own.mean():.1f}", f"{result.mean:+.1f}",
                          _interval(result.sequences), _interval(result.seeds_and_sequences),
                          f"{100.0 * result.share_at_least[threshold]:.1f} %"])
     percent = f"{100.0 * level:g} %"
-    header = ["checkpoint and decoding", "split", "seeds", "sequences", "ΔAUC",
+    header = ["checkpoint and decoding", "split", "seeds", "sequences", f"AUC of {reference.name}",
+              f"AUC of {variant.name}", "ΔAUC",
               f"{percent} interval, sequences resampled", f"{percent} interval, seeds and sequences resampled",
               f"sequence resamples >= {threshold:+g}"]
     title = f"ΔAUC = {variant.label} - {reference.label} (paired by seed), {resamples} resamples"
