@@ -226,6 +226,28 @@ def test_fixed_reliability_is_one() -> None:
     assert torch.equal(out["reliability"], torch.ones(3, 1))
 
 
+def test_ignoring_the_reliability_fuses_with_beta_and_keeps_the_mlp() -> None:
+    torch.manual_seed(0)
+    learned = ScoreFusion(beta=0.5).eval()
+    ignoring = ScoreFusion(beta=0.5, ignore_reliability=True).eval()
+    ignoring.load_state_dict(learned.state_dict(), strict=True)
+    score, motion = torch.rand(2, 1, 6, 6).clamp(0.01, 0.99), torch.rand(2, 1, 6, 6)
+    with torch.no_grad():
+        out, out_one = learned(score, motion), ignoring(score, motion)
+    torch.testing.assert_close(out_one["score_map"], score + 0.5 * (out["score_map_motion"] - score))
+    torch.testing.assert_close(out_one["reliability"], out["reliability"])
+    assert float(out["reliability"].max()) < 1.0 and not torch.allclose(out_one["score_map"], out["score_map"])
+
+
+def test_test_reliability_one_applies_when_tracking_only_and_names_its_key() -> None:
+    cfg = tiny_cfg("TEST.RELIABILITY=one")
+    assert CMR.build_model(cfg, training=False).score_fusion.ignore_reliability
+    assert not CMR.build_model(cfg, training=True).score_fusion.ignore_reliability
+    assert not CMR.build_model(tiny_cfg(), training=False).score_fusion.ignore_reliability
+    with pytest.raises(ConfigError, match="TEST.RELIABILITY"):
+        CMR.build_model(tiny_cfg("TEST.RELIABILITY=half"), training=False)
+
+
 def test_box_mask_covers_exactly_the_scaled_box() -> None:
     boxes = torch.tensor([[0.25, 0.5, 0.25, 0.125]])  # 16x16 crop: x 4..8, y 8..10
     mask = box_mask(boxes, 1.0, 16, 16)[0, 0]
@@ -395,7 +417,8 @@ def test_cmrtrack_configs_equal_the_baseline_outside_the_plugin(config: str) -> 
     plugin_train = {"MOTION_WEIGHT", "CF_WEIGHT", "CF_BG_WEIGHT", "REL_WEIGHT", "FUSION_WEIGHT"}
     assert ours["DATA"] == theirs["DATA"]
     assert {k: v for k, v in ours["TRAIN"].items() if k not in plugin_train} == theirs["TRAIN"]
-    assert {k: v for k, v in ours["TEST"].items() if k not in {"HISTORY_MODE", "WINDOW_ON"}} == theirs["TEST"]
+    assert {k: v for k, v in ours["TEST"].items() if k not in {"HISTORY_MODE", "WINDOW_ON", "RELIABILITY"}} \
+        == theirs["TEST"]
     assert {k: v for k, v in ours["MODEL"].items() if k != "CMR"} == theirs["MODEL"]
 
 

@@ -70,6 +70,8 @@ DECODING_RULES = {rule.name: rule for rule in (
                  ("ostrack", "cmrtrack"), LAST_EPOCH_RUN_ID, epoch="last"),
     DecodingRule("large_val", "checkpoint chosen on the larger val benchmark (--large_val), default decoding", (),
                  ("ostrack", "cmrtrack"), 76, epoch="large_val"),
+    DecodingRule("reliability_one", "r_t = 1 in the fusion instead of the reliability MLP's output",
+                 ("TEST.RELIABILITY=one",), ("cmrtrack",), 78),
 )}
 DEFAULT_RULE_LABEL = "Hann window on the decoded map (default)"
 RULE_SPLITS = ("val", "test", "holdout")

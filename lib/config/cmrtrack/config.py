@@ -1,7 +1,7 @@
 """Default configuration of the ``cmrtrack`` script: the baseline's defaults plus the CMR plugin's keys.
 
-Everything outside ``MODEL.CMR``, the ``TRAIN.*_WEIGHT`` loss weights of the plugin, ``TEST.HISTORY_MODE`` and
-``TEST.WINDOW_ON`` is the ``ostrack`` default, so a cmrtrack experiment differs from its ostrack twin only where it
+Everything outside ``MODEL.CMR``, the ``TRAIN.*_WEIGHT`` loss weights of the plugin, ``TEST.HISTORY_MODE``,
+``TEST.WINDOW_ON`` and ``TEST.RELIABILITY`` is the ``ostrack`` default, so a cmrtrack experiment differs from its ostrack twin only where it
 says so.
 """
 from __future__ import annotations
@@ -43,4 +43,5 @@ def default_config() -> ConfigNode:
     cfg.TRAIN.FUSION_WEIGHT = 1.0  # L_fusion = focal(S_final, G_t)
     cfg.TEST.HISTORY_MODE = "aligned"  # aligned: previous frame cropped with the current window; stored: previous crop
     cfg.TEST.WINDOW_ON = "final"  # final: Hann window times S_final; appearance: times S_t, motion correction added
+    cfg.TEST.RELIABILITY = "model"  # model: r_t as trained (MODEL.CMR.RELIABILITY); one: r_t = 1 when tracking
     return cfg

@@ -21,6 +21,7 @@ from lib.models.ostrack.vit import VisionTransformer
 
 MOTION_SOURCES = ("learned", "raw_difference")
 RELIABILITY_MODES = ("learned", "fixed")
+TEST_RELIABILITY_MODES = ("model", "one")
 
 
 class CMRTrack(OSTrack):
@@ -112,19 +113,21 @@ def _check_motion_grid(cfg: ConfigNode, grid: str, source: str) -> None:
 
 def build_cmrtrack(cfg: ConfigNode, training: bool = True) -> CMRTrack:
     """Build CMRTrack from ``cfg``: the baseline built by :func:`build_ostrack` (pretrained weights included),
-    then the plugin's modules, randomly initialised."""
+    then the plugin's modules, randomly initialised. For tracking (``training`` False), ``TEST.RELIABILITY: one``
+    builds the fusion with ``r_t = 1`` in place of the reliability MLP's output."""
     cmr = cfg.MODEL.CMR
     source = cfg.choice("MODEL.CMR.MOTION_SOURCE", MOTION_SOURCES)
     reliability = cfg.choice("MODEL.CMR.RELIABILITY", RELIABILITY_MODES)
     grid = cfg.choice("MODEL.CMR.MOTION_GRID", MOTION_GRIDS)
     _check_motion_grid(cfg, grid, source)
+    ignore_reliability = not training and cfg.choice("TEST.RELIABILITY", TEST_RELIABILITY_MODES) == "one"
     base = build_ostrack(cfg, training)
     motion_encoder = (MotionEvidenceEncoder(cmr.MOTION_HIDDEN, cmr.MOTION_INPUT_STRIDE,
                                             cfg.choice("MODEL.CMR.COUNTERFACTUAL_NORM", COUNTERFACTUAL_NORMS), grid)
                       if source == "learned" else RawDifferenceMotion(grid))
     fusion = (ScoreFusion(beta=cmr.BETA, hidden=cmr.FUSION_HIDDEN, residual_scale=cmr.RESIDUAL_SCALE,
                           learned_reliability=reliability == "learned", reliability_hidden=cmr.RELIABILITY_HIDDEN,
-                          temperature=cmr.SOFTARGMAX_TEMPERATURE)
+                          temperature=cmr.SOFTARGMAX_TEMPERATURE, ignore_reliability=ignore_reliability)
               if cmr.SCORE_FUSION else None)
     return CMRTrack(base.backbone, base.box_head, DifferenceMap(cfg.DATA.STD), motion_encoder, fusion,
                     alpha=cmr.ALPHA, token_modulation=cmr.TOKEN_MODULATION)

@@ -52,12 +52,16 @@ class ScoreFusion(nn.Module):
         learned_reliability: ``False`` fixes ``r_t = 1``.
         reliability_hidden: width of the reliability MLP.
         temperature: soft-argmax temperature.
+        ignore_reliability: use ``r_t = 1`` in the fusion although the MLP exists (a test-time rule,
+            ``TEST.RELIABILITY: one``; the MLP's parameters stay, so a trained checkpoint loads unchanged, and the
+            returned ``reliability`` is still the MLP's).
     """
 
     def __init__(self, beta: float, hidden: int = 16, residual_scale: float = 2.0, learned_reliability: bool = True,
-                 reliability_hidden: int = 16, temperature: float = 1.0) -> None:
+                 reliability_hidden: int = 16, temperature: float = 1.0, ignore_reliability: bool = False) -> None:
         super().__init__()
         self.beta = beta
+        self.ignore_reliability = ignore_reliability
         self.residual_scale = residual_scale
         self.temperature = temperature
         self.residual = nn.Sequential(nn.Conv2d(2, hidden, 3, padding=1, bias=False), nn.BatchNorm2d(hidden),
@@ -81,5 +85,6 @@ class ScoreFusion(nn.Module):
             reliability = score.new_ones(score.shape[0], 1)
         else:
             reliability = self.reliability(reliability_features(maps, logits, self.temperature).detach())
-        fused = torch.lerp(score, motion_score, self.beta * reliability.view(-1, 1, 1, 1))
+        weight = self.beta if self.ignore_reliability else self.beta * reliability.view(-1, 1, 1, 1)
+        fused = torch.lerp(score, motion_score, weight)
         return {"score_map": fused, "score_map_motion": motion_score, "delta": delta, "reliability": reliability}
