@@ -1,7 +1,7 @@
 """Where a tracker loses the target on the synthetic benchmark, and whether a motion cue could have seen it there.
 
 Every frame ``t >= 1`` in which the target exists is put in one *condition*, the first of :data:`CONDITIONS` that
-holds (image pixels; ``s = sqrt(w h)`` of the ground-truth box):
+holds (distances in image pixels):
 
 - ``reappeared``: the target was absent in frame ``t - 1`` (occlusion or out of view), so ``D_t`` has no
   previous target to difference against;
@@ -13,14 +13,14 @@ holds (image pixels; ``s = sqrt(w h)`` of the ground-truth box):
 - ``inverted``: its contrast is at most ``-TC_LEVEL`` (a crossover held below zero): a dark blob where the
   appearance model learned a warm one, while ``D_t = |X_t - X_{t-1}|`` shows it as it shows a warm target;
 - ``fast``: the target's image centre moved by at least ``fast_px`` since ``t - 1`` (a dash or a camera shake;
-  20 px is the FM attribute's step), so ``D_t`` shows it at two places, one of them the window's centre;
+  by default the FM attribute's step), so ``D_t`` shows it at two places, where it is and where it was;
 - ``still``: it moved by less than ``still_px``, so ``D_t`` shows no target motion;
 - ``moving``: the rest, the frames where the motion cue can see the target move inside the search region.
 
 A frame *fails* when the tracker's box has IoU below ``iou_threshold`` with the ground truth. A *loss onset* is
 the first failed frame of a run of at least ``min_run`` consecutive failed frames in which the target exists (or a
 shorter run that reaches the sequence end), after a success or the first frame; it is counted in the condition of
-that frame.
+that frame, and its length is the number of failed frames in the run.
 """
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lib.synthetic.attributes import TC_LEVEL
+from lib.synthetic.attributes import FM_SPEED, TC_LEVEL
 from lib.synthetic.plan import FrameRange
 from lib.synthetic.simulate import Simulation, simulate_sequence
 from lib.synthetic.writer import CONFIG_FILE
@@ -39,7 +39,7 @@ from lib.test.analysis.metrics import box_iou
 from lib.utils.errors import DataError
 
 CONDITIONS = ("reappeared", "outside", "faint", "inverted", "fast", "still", "moving")
-FAST_PX = 20.0  # the FM attribute's per-frame displacement (lib/synthetic/attributes.py)
+FAST_PX = FM_SPEED  # the FM attribute's per-frame displacement
 _NAME = re.compile(r"^synth_([a-z]+)_(\d{4})$")
 
 
@@ -120,18 +120,15 @@ def classify_frames(cond: FrameConditions, pred: np.ndarray, factor: float, stil
                     fast_px: float = FAST_PX) -> np.ndarray:
     """(N,) index into :data:`CONDITIONS` of each frame (module docstring); -1 at frame 0 and where the target
     is absent."""
-    n = len(cond.exist)
-    labels = np.full(n, -1, dtype=np.int64)
     windows = search_windows(pred, factor)
     centre = cond.boxes[:, :2] + 0.5 * cond.boxes[:, 2:]
     with np.errstate(invalid="ignore"):
         inside = np.all(np.abs(centre - windows[:, :2]) <= 0.5 * windows[:, 2:], axis=1)
     previous = np.concatenate([[True], cond.exist[:-1]])
-    rules = [~previous, ~inside, np.abs(cond.contrast) < TC_LEVEL, cond.contrast <= -TC_LEVEL,
-             cond.displacement >= fast_px, cond.displacement < still_px]
-    for t in range(1, n):
-        if cond.exist[t]:
-            labels[t] = next((k for k, rule in enumerate(rules) if rule[t]), len(rules))
+    rules = np.stack([~previous, ~inside, np.abs(cond.contrast) < TC_LEVEL, cond.contrast <= -TC_LEVEL,
+                      cond.displacement >= fast_px, cond.displacement < still_px, np.ones_like(inside)])
+    labels = np.where(cond.exist, np.argmax(rules, axis=0), -1).astype(np.int64)
+    labels[0] = -1
     return labels
 
 
