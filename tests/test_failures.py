@@ -87,7 +87,8 @@ def test_counts_split_the_failed_frames_and_onsets_by_condition() -> None:
         assert counts.loss_frames[k] == (8 if name == "faint" else 0)
     table = conditions_table({"t": counts}, {"t": 1})
     assert "| t | faint | 9.1 | 100.0 | 12.5 | 1.0 | 8.0 |" in table
-    assert "| t | all | 100.0 | 72.7 | 100.0 | 1.0 | 8.0 |" in table and "| t | still | 0.0 | - | 0.0 | 0.0 | - |" in table
+    assert "| t | all | 100.0 | 72.7 | 100.0 | 1.0 | 8.0 |" in table
+    assert "| t | still | 0.0 | - | 0.0 | 0.0 | - |" in table
     with pytest.raises(DataError, match="11 tracked boxes for a sequence of 12 frames"):
         count_conditions(cond, pred[:-1], factor=4.0)
 

@@ -2,14 +2,14 @@
 
     python tracking/failure_analysis.py --study search_factor --variants ostrack_sf6,cmrtrack_fbn_cg_sf6 \
         [--epochs 24 --eval_every 2] [--rules default] [--seeds 0,1,2] [--split test|holdout] \
-        [--data data/synth_ir] [--holdout data/synth_ir_holdout] [--iou 0.5] [--min_run 5] [--still_px 1.0] [--fast_px 20] [--write FILE]
+        [--data data/synth_ir] [--holdout data/synth_ir_holdout] [--iou 0.5] [--min_run 5] [--still_px 1.0] \
+        [--fast_px 20] [--write FILE]
 
 Reads the result files of each row's runs (under ``--out``, where ``tracking/reproduce.py`` tracked them; a fresh
 clone does not have them), re-simulates the synthetic sequences to know, per frame, whether the target had just
-reappeared, was outside the tracker's search region, was faint (crossover), moved fast, was still or
-moving
-(lib/test/analysis/failures.py), and prints per row and condition the share of frames, the failure rate, the share
-of all failed frames and the loss onsets per run, summed over the rows' runs.
+reappeared, was outside the tracker's search region, was faint or inverted (crossover), moved fast, was still or
+moving (lib/test/analysis/failures.py), and prints per row and condition the share of frames, the failure rate,
+the share of all failed frames, the loss onsets per run and the losses' mean length, summed over the rows' runs.
 """
 import argparse
 from pathlib import Path

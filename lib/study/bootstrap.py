@@ -46,7 +46,8 @@ def _attribute_mask(sequences: list, attribute: tuple[str, bool], split: str) ->
         raise DataError(f"{missing[0]}: no attribute file (att/{missing[0]}.txt) to select {name} on")
     mask = np.array([seq.attributes[name] == wanted for seq in sequences])
     if not mask.any():
-        raise ConfigError(f"--attribute: no sequence of the {SPLIT_LABELS[split]} {'has' if wanted else 'lacks'} {name}")
+        which = "has" if wanted else "lacks"
+        raise ConfigError(f"--attribute: no sequence of the {SPLIT_LABELS[split]} {which} {name}")
     return mask
 
 

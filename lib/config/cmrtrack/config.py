@@ -1,8 +1,8 @@
 """Default configuration of the ``cmrtrack`` script: the baseline's defaults plus the CMR plugin's keys.
 
 Everything outside ``MODEL.CMR``, the ``TRAIN.*_WEIGHT`` loss weights of the plugin, ``TEST.HISTORY_MODE``,
-``TEST.WINDOW_ON`` and ``TEST.RELIABILITY`` is the ``ostrack`` default, so a cmrtrack experiment differs from its ostrack twin only where it
-says so.
+``TEST.WINDOW_ON`` and ``TEST.RELIABILITY`` is the ``ostrack`` default, so a cmrtrack experiment differs from its
+ostrack twin only where it says so.
 """
 from __future__ import annotations
 
