@@ -32,7 +32,7 @@ def row_condition_counts(variant: Variant, budget: Budget, rule: DecodingRule | 
                          seeds: Sequence[int] = (), **options: float) -> tuple[list[int], ConditionCounts]:
     """The seeds used (every recorded seed, or ``seeds``) and the condition counts summed over their runs on
     ``split``, tracked with the default decoding (``rule`` None) or ``rule``; ``options`` go to
-    :func:`count_conditions` (``iou_threshold``, ``min_run``, ``still_px``).
+    :func:`count_conditions` (``iou_threshold``, ``min_run``, ``still_px``, ``fast_px``).
 
     Raises:
         ConfigError: a requested seed has no record with ``budget``, or ``variant`` has none at all; as
