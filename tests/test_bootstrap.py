@@ -66,7 +66,7 @@ def study_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict:
     """Records of OSTrack and CMRTrack (main study, default budget) for seeds 0 and 1, the ``last_epoch`` rule
     scored for seed 0, and their result folders on a 3-sequence test split and a 4-sequence held-out set:
     OSTrack's boxes are exact, CMRTrack's shifted by 2 px (seed 0) and 4 px (seed 1), by 6 px for the rule, by
-    twice as much on the held-out set."""
+    twice as much on the held-out set, three times on the held-out set's invert-crossover copy (the same folder)."""
     monkeypatch.setattr(reproduce, "RESULTS_DIR", tmp_path / "results")
     root = write_tiny_dataset(tmp_path / "synth_ir", {"test": 3}, num_frames=10)
     holdout = write_tiny_dataset(tmp_path / "holdout", {"test": 4}, num_frames=10)
@@ -79,7 +79,8 @@ def study_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict:
         variant = baseline if name == "ostrack" else full
         record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(Budget()),
                   "chosen_epoch": 10, "val_auc": {"10": 50.0}}
-        for split, seqs, split_shift in (("test", sequences, shift), ("holdout", held_out, 2 * shift)):
+        for split, seqs, split_shift in (("test", sequences, shift), ("holdout", held_out, 2 * shift),
+                                         ("holdout_invert", held_out, 3 * shift)):
             folder = results_folder(variant, {**record, split: {}}, out, None, split)
             record[split] = {"auc": _auc(write_fake_results(folder, seqs, split_shift), seqs)}
         if seed == 0:
@@ -122,10 +123,15 @@ def test_paired_differences_are_the_per_sequence_auc_gaps_of_each_seed(study_run
     seeds, held_out = paired_differences(env["full"], env["baseline"], Budget(), "holdout", None, env["out"],
                                          env["holdout"])
     assert seeds == [0, 1] and held_out.shape == (2, 4) and np.all(held_out.mean(axis=1) < diffs.mean(axis=1))
+    seeds, inverted = paired_differences(env["full"], env["baseline"], Budget(), "holdout_invert", None, env["out"],
+                                         env["holdout"])
+    assert seeds == [0, 1] and np.all(inverted.mean(axis=1) < held_out.mean(axis=1))
     table = bootstrap_table(env["full"], env["baseline"], Budget(), [None],
-                            {"test": env["root"], "holdout": env["holdout"]}, env["out"], resamples=200)
-    assert "| test split" in table and "| held-out set" in table and "| 0,1 " in table
-    assert f"{diffs.mean():+.1f}" in table and f"{held_out.mean():+.1f}" in table
+                            {"test": env["root"], "holdout": env["holdout"], "holdout_invert": env["holdout"]},
+                            env["out"], resamples=200)
+    assert "| test split" in table and "| held-out set  " in table and "| 0,1 " in table
+    assert "| held-out set, invert crossovers " in table
+    assert f"{diffs.mean():+.1f}" in table and f"{held_out.mean():+.1f}" in table and f"{inverted.mean():+.1f}" in table
     one_seed = bootstrap_table(env["full"], env["baseline"], Budget(), [rule], {"test": env["root"]}, env["out"],
                                seeds=[0], resamples=200)
     assert "- (one seed)" in one_seed and f"{rule_diffs.mean():+.1f}" in one_seed

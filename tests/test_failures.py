@@ -16,7 +16,7 @@ from lib.study import reproduce
 from lib.study.failures import benchmark_conditions, row_condition_counts, tracked_search_factor
 from lib.study.reproduce import Budget, record_path, results_folder
 from lib.study.studies import get_study
-from lib.synthetic import FrameRange, generate_dataset
+from lib.synthetic import FrameRange, generate_dataset, simulate_sequence
 from lib.test.analysis.failures import (CONDITIONS, FrameConditions, classify_frames, conditions_table,
                                         count_conditions, losses, search_windows, simulate_benchmark_sequence)
 from lib.test.evaluation.datasets import get_dataset
@@ -119,6 +119,21 @@ def test_the_simulation_is_checked_against_the_labels_on_disk(synth_root: Path, 
     (copy / "test" / "synth_test_0000" / "IR_label.json").write_text(json.dumps(labels))
     with pytest.raises(DataError, match="IR_label.json: labels differ from the simulation of synth_test_0000"):
         simulate_benchmark_sequence(copy, "synth_test_0000")
+
+
+def test_the_simulation_follows_the_crossover_model_of_the_config(tmp_path: Path) -> None:
+    root = tmp_path / "invert"
+    generate_dataset(root, 5, [("test", 3)], FrameRange(14, 14), progress=False, crossover="invert")
+    fade = simulate_sequence(5, "test", 2, FrameRange(14, 14))
+    assert fade.plan.tc
+    contrast = simulate_benchmark_sequence(root, "synth_test_0002").target.contrast
+    inverted = simulate_sequence(5, "test", 2, FrameRange(14, 14), "invert")
+    np.testing.assert_array_equal(contrast, inverted.target.contrast)
+    assert not np.array_equal(contrast, fade.target.contrast)
+    config = json.loads((root / "synth_config.json").read_text())
+    (root / "synth_config.json").write_text(json.dumps({**config, "crossover": "melt"}))
+    with pytest.raises(DataError, match="synth_config.json: unknown crossover model 'melt'"):
+        simulate_benchmark_sequence(root, "synth_test_0002")
 
 
 def test_a_rows_counts_sum_over_its_recorded_runs(synth_root: Path, tmp_path: Path,

@@ -15,7 +15,9 @@ from lib.registry import REPO_ROOT, get_script
 from lib.study import reproduce
 from lib.study.reproduce import (DECODING_RULES, Budget, execute_run, record_path, rules_table, run_study,
                                   score_holdout, score_rule, seed_agreement, study_table)
+from lib.study.pipeline import ensure_benchmark
 from lib.study.studies import STUDIES, get_study
+from lib.synthetic import FrameRange, generate_dataset
 from lib.utils.errors import ConfigError
 
 
@@ -67,6 +69,17 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
     cells = dict(zip([c.strip() for c in header.split("|")], [c.strip() for c in row.split("|")]))
     assert cells["variant"] == "OSTrack baseline" and cells["held-out AUC"] == f"{scored['holdout']['auc']:.1f}"
     assert "`holdout` (2 sequences)" in (study_env / "results" / "main__2x32v1.md").read_text()
+    inverted = study_env / "holdout_invert"
+    write_tiny_dataset(inverted, {"test": 3}, num_frames=10)
+    run_study("main", [0], TINY, data, study_env / "out", holdout_root=holdout, holdout_invert_root=inverted)
+    both = json.loads(path.read_text())
+    assert {k: both[k] for k in scored} == scored
+    assert both["holdout_invert"]["sequences"] == 3 and both["holdout_invert"]["root"] == "holdout_invert"
+    assert reproduce.rule_aucs(both, None)["holdout_invert"] == both["holdout_invert"]["auc"]
+    assert reproduce.results_folder(variant, both, study_env / "out", None, "holdout_invert") == \
+        (held_out_results / "vit_tiny_synth_082" / "synth_ir_test").resolve()
+    assert len(list((held_out_results / "vit_tiny_synth_082" / "synth_ir_test").glob("seq_00[0-9].txt"))) == 3
+    path.write_text(json.dumps(scored))
     mtime = path.stat().st_mtime_ns
     shutil.rmtree(study_env / "out" / "ostrack" / "seed0__2x32v1" / "checkpoints")
     run_study("main", [0], TINY, data, study_env / "out", holdout_root=holdout)  # scored: no checkpoint needed
@@ -75,6 +88,15 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
     path.write_text(json.dumps(scored))
     with pytest.raises(ConfigError, match="ostrack__seed0__2x32v1.json: the held-out set needs"):
         score_holdout(variant, 0, TINY, holdout, study_env / "out")
+
+
+def test_a_held_out_set_of_the_other_crossover_model_is_refused(tmp_path: Path) -> None:
+    root = tmp_path / "synth_ir_holdout"
+    generate_dataset(root, 1, [("test", 1)], FrameRange(3, 3), progress=False)
+    ensure_benchmark(root, {"test": 1}, "3", seed=1)
+    with pytest.raises(ConfigError, match="synth_config.json: the benchmark at .* has 'fade' crossovers, this "
+                                          "option needs 'invert'"):
+        ensure_benchmark(root, {"test": 1}, "3", seed=1, crossover="invert")
 
 
 def test_every_study_variant_loads_and_unknown_studies_are_refused() -> None:
@@ -250,7 +272,8 @@ def test_a_decoding_rule_tracks_its_checkpoint_once_per_split(study_env: Path, m
 def test_rules_without_options_read_the_folders_that_tracked_their_checkpoint() -> None:
     record = {"chosen_epoch": 4, "budget": {"epochs": 12}}
     large = DECODING_RULES["large_val"]
-    assert reproduce._results_run_ids(large, record, 4) == {"val": 4, "test": None, "holdout": 60}
+    assert reproduce._results_run_ids(large, record, 4) == {"val": 4, "test": None, "holdout": 60,
+                                                            "holdout_invert": 82}
     assert reproduce._results_run_ids(large, record, 12) == {"val": 12, "test": 74, "holdout": 75}
     assert reproduce._results_run_ids(large, record, 8) == {"val": 8, "test": 76, "holdout": 77}
     assert reproduce._results_run_ids(DECODING_RULES["no_window"], record, 4) == {"val": 70, "test": 70, "holdout": 71}

@@ -1,6 +1,7 @@
 """Synthetic benchmark: determinism, Anti-UAV410 layout, attribute rules, calibration, CLI errors, resume."""
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +13,7 @@ import pytest
 from lib.synthetic import FrameRange, generate_dataset, iter_sequence, simulate_sequence
 from lib.synthetic.montage import make_montage
 from lib.synthetic.stats import CHECKS, compute_statistics, read_dataset
+from lib.synthetic.target import CROSSOVER_TROUGHS, contrast_path
 from lib.synthetic.writer import CONFIG_FILE
 from lib.test.evaluation.datasets import get_dataset
 from lib.train.dataset.antiuav410 import AntiUAV410
@@ -157,3 +159,39 @@ def test_the_montage_is_written_whole_as_a_png_grid(tmp_path: Path) -> None:
     assert image.shape == (2 * 128, 2 * 160, 3)  # 640x512 frames at a quarter, 3 tiles padded to a 2x2 grid
     assert not image[128:, 160:].any() and image[:128, :160].any()
     assert sorted(p.name for p in path.parent.iterdir()) == ["montage.png"]
+
+
+def test_invert_crossovers_change_only_the_trough_depth(simulated: list) -> None:
+    for sim in simulated:
+        inverted = simulate_sequence(0, "train", int(sim.name.rsplit("_", 1)[1]), FrameRange(150, 150), "invert")
+        assert inverted.label_json() == sim.label_json() and inverted.attributes == sim.attributes
+        assert np.array_equal(inverted.target.contrast, sim.target.contrast) != sim.plan.tc
+    (fade_lo, fade_hi), (lo, hi) = CROSSOVER_TROUGHS["fade"], CROSSOVER_TROUGHS["invert"]
+    for seed in range(20):
+        base = contrast_path(np.random.default_rng(seed), 150, False)
+        fade = contrast_path(np.random.default_rng(seed), 150, True, "fade")
+        inverted = contrast_path(np.random.default_rng(seed), 150, True, "invert")
+        untouched = np.isclose(fade, base)
+        assert untouched.any() and not untouched.all()
+        np.testing.assert_allclose(inverted[untouched], base[untouched])
+        fade_trough, trough = fade.min() / base.mean(), inverted.min() / base.mean()
+        assert lo - 1e-9 <= trough <= hi + 1e-9
+        assert (trough - lo) / (hi - lo) == pytest.approx((fade_trough - fade_lo) / (fade_hi - fade_lo))
+
+
+def test_the_crossover_model_is_recorded_and_a_rerun_with_another_is_refused(tmp_path: Path) -> None:
+    default = tmp_path / "fade"
+    generate_dataset(default, 3, [("test", 1)], SMALL, progress=False)
+    assert "crossover" not in json.loads((default / CONFIG_FILE).read_text())
+    out = tmp_path / "invert"
+    result = _run("--out", str(out), "--seed", "3", "--splits", "test=1", "--frames", "5", "--crossover", "invert",
+                  "--no-progress")
+    assert result.returncode == 0, result.stderr
+    assert json.loads((out / CONFIG_FILE).read_text())["crossover"] == "invert"
+    with pytest.raises(CmrError, match="use another --out"):
+        generate_dataset(out, 3, [("test", 1)], SMALL, progress=False)
+    with pytest.raises(CmrError, match="--crossover: crossover model must be one of fade, invert, got 'none'"):
+        generate_dataset(tmp_path / "x", 3, [("test", 1)], SMALL, progress=False, crossover="none")
+    assert not (tmp_path / "x").exists()
+    result = _run("--out", str(tmp_path / "y"), "--crossover", "none")
+    assert result.returncode != 0 and not (tmp_path / "y").exists()

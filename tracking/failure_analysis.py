@@ -1,7 +1,7 @@
 """Where do a study's trackers lose the target, and could a motion cue have seen it there?
 
     python tracking/failure_analysis.py --study search_factor --variants ostrack_sf6,cmrtrack_fbn_cg_sf6 \
-        [--epochs 24 --eval_every 2] [--rules default] [--seeds 0,1,2] [--split test|holdout] \
+        [--epochs 24 --eval_every 2] [--rules default] [--seeds 0,1,2] [--split test|holdout|holdout_invert] \
         [--data data/synth_ir] [--holdout data/synth_ir_holdout] [--iou 0.5] [--min_run 5] [--still_px 1.0] \
         [--fast_px 20] [--write FILE]
 
@@ -34,10 +34,11 @@ def parse_args() -> argparse.Namespace:
     add_budget_arguments(parser)
     add_rules_argument(parser)
     parser.add_argument("--seeds", default="", help="comma-separated seeds (default: every recorded seed)")
-    parser.add_argument("--split", choices=("test", "holdout"), default="test")
+    parser.add_argument("--split", choices=("test", "holdout", "holdout_invert"), default="test")
     parser.add_argument("--out", default=str(REPO_ROOT / "output" / "study"), help="the study's --out")
     parser.add_argument("--data", default=None, help="synthetic benchmark folder (default: env synth_ir_dir)")
-    parser.add_argument("--holdout", default=None, help="held-out benchmark folder (needed for --split holdout)")
+    parser.add_argument("--holdout", default=None,
+                        help="the held-out benchmark folder of --split holdout or holdout_invert")
     parser.add_argument("--iou", type=float, default=0.5, help="a frame fails below this IoU")
     parser.add_argument("--min_run", type=int, default=5, help="failed frames in a row that make a loss")
     parser.add_argument("--still_px", type=float, default=1.0, help="a target moving less than this is still")
@@ -57,9 +58,9 @@ def main() -> int:
     if args.min_run < 1 or not 0.0 < args.iou <= 1.0 or not 0.0 <= args.still_px < args.fast_px:
         raise ConfigError(f"--min_run must be >= 1, --iou in (0, 1], 0 <= --still_px < --fast_px; got "
                           f"{args.min_run}, {args.iou}, {args.still_px}, {args.fast_px}")
-    if args.split == "holdout" and not args.holdout:
-        raise ConfigError("--split holdout: needs --holdout DIR")
-    root = Path(args.holdout if args.split == "holdout" else args.data or env_settings().synth_ir_dir).resolve()
+    if args.split != "test" and not args.holdout:
+        raise ConfigError(f"--split {args.split}: needs --holdout DIR (the folder of that benchmark)")
+    root = Path(args.holdout if args.split != "test" else args.data or env_settings().synth_ir_dir).resolve()
     conditions = benchmark_conditions(root)
     budget, seeds, out_root = budget_from_args(args), parse_seeds(args.seeds), Path(args.out).resolve()
     options = {"iou_threshold": args.iou, "min_run": args.min_run, "still_px": args.still_px,

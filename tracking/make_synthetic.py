@@ -1,6 +1,7 @@
 """Generate the synthetic thermal-infrared UAV benchmark, or print calibration statistics of any data set.
 
     python tracking/make_synthetic.py --out data/synth_ir --seed 0 --splits train=40,val=8,test=20 --frames 150
+    python tracking/make_synthetic.py --out data/synth_ir_holdout_invert --seed 1 --splits test=60 --crossover invert
     python tracking/make_synthetic.py --stats data/synth_ir        # or a real Anti-UAV410 folder / split folder
     python tracking/make_synthetic.py --montage docs/images/synth_montage.png
 """
@@ -11,6 +12,7 @@ import argparse
 import _init_paths  # noqa: F401
 
 from lib.synthetic.montage import make_montage
+from lib.synthetic.target import CROSSOVER_TROUGHS, DEFAULT_CROSSOVER
 from lib.synthetic.stats import compute_statistics, format_table, read_dataset
 from lib.synthetic.writer import generate_dataset, parse_frames, parse_splits
 from lib.train.admin.environment import env_settings
@@ -23,6 +25,9 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--splits", default="train=40,val=8,test=20", help="NAME=COUNT[,NAME=COUNT...]")
     parser.add_argument("--frames", default="150", help="frames per sequence: N or LO:HI (inclusive)")
+    parser.add_argument("--crossover", default=DEFAULT_CROSSOVER, choices=sorted(CROSSOVER_TROUGHS),
+                        help="crossover model: fade (default; a third held near zero) or invert (the diagnostic "
+                             "benchmark of docs/synthetic.md: every trough an inversion)")
     parser.add_argument("--stats", metavar="DIR", default=None,
                         help="print calibration statistics of DIR (all splits under it, or one split folder)")
     parser.add_argument("--montage", metavar="PNG", default=None, help="write the docs montage of --seed")
@@ -43,7 +48,8 @@ def main() -> int:
         return 0
     splits, frames = parse_splits(args.splits), parse_frames(args.frames)
     out = args.out or str(env_settings().synth_ir_dir)
-    counts = generate_dataset(out, args.seed, splits, frames, progress=not args.no_progress)
+    counts = generate_dataset(out, args.seed, splits, frames, progress=not args.no_progress,
+                              crossover=args.crossover)
     print(f"{out}: {counts['written']} sequences written, {counts['kept']} kept")
     return 0
 

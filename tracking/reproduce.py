@@ -3,7 +3,7 @@
     python tracking/reproduce.py --study main|ablation|motion_baselines|erasing|params [--seeds 0,1,2]
         [--epochs 24 --samples_per_epoch 2048 --eval_every 4] [--out output/study] [--tables_only]
         [--holdout data/synth_ir_holdout] [--rules no_window,window_on_appearance]
-        [--large_val data/synth_ir_val40 --rules large_val]
+        [--large_val data/synth_ir_val40 --rules large_val] [--holdout_invert data/synth_ir_holdout_invert]
 
 Generates the synthetic benchmark if needed, trains every missing (variant, seed) run, chooses its epoch on the
 val split, scores the test split, writes ``docs/results/runs/<variant>__seed<k>.json`` and regenerates
@@ -12,7 +12,9 @@ val split, scores the test split, writes ``docs/results/runs/<variant>__seed<k>.
 ``--rules`` tracks each run's chosen checkpoint once more with each named test-time decoding rule (on val, test and,
 with ``--holdout``, the held-out set) and adds a table of them, marking the rule the val split chooses. The rule
 ``large_val`` chooses the checkpoint on the 40-sequence val split at ``--large_val DIR`` (generated with generator
-seed 2 if missing) instead of the 8 of the study's benchmark.
+seed 2 if missing) instead of the 8 of the study's benchmark. ``--holdout_invert DIR`` tracks each run's chosen
+checkpoint on the held-out sequences rendered with the ``invert`` crossover model (generated with generator seed 1
+and ``--crossover invert`` if missing; docs/synthetic.md) and adds the scores under ``"holdout_invert"``.
 """
 import argparse
 import logging
@@ -50,6 +52,8 @@ def parse_args() -> argparse.Namespace:
                         help=f"comma-separated test-time decoding rules to score: {', '.join(DECODING_RULES)}")
     parser.add_argument("--large_val", default=None,
                         help="larger val benchmark folder for the rule large_val (epoch chosen on its val split)")
+    parser.add_argument("--holdout_invert", default=None,
+                        help="held-out benchmark with invert crossovers: also score every run's chosen checkpoint")
     return parser.parse_args()
 
 
@@ -74,10 +78,13 @@ def main() -> int:
     large_val = Path(args.large_val).resolve() if args.large_val else None
     if large_val is not None:
         ensure_benchmark(large_val, LARGE_VAL_SPLITS, BENCHMARK_FRAMES, seed=LARGE_VAL_SEED)
+    holdout_invert = Path(args.holdout_invert).resolve() if args.holdout_invert else None
+    if holdout_invert is not None:
+        ensure_benchmark(holdout_invert, HOLDOUT_SPLITS, BENCHMARK_FRAMES, seed=HOLDOUT_SEED, crossover="invert")
     logging.getLogger("lib.study").info("study %s, seeds %s", args.study, seeds)
     tables = run_study(args.study, seeds, budget, data, Path(args.out).resolve(), args.threads,
                        [v for v in args.variants.split(",") if v.strip()], holdout,
-                       rules, large_val)
+                       rules, large_val, holdout_invert)
     print(tables.read_text())
     return 0
 

@@ -34,6 +34,9 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--out", default=str(REPO_ROOT / "output" / "study"), help="the study's --out")
     parser.add_argument("--data", default=None, help="synthetic benchmark folder (default: env synth_ir_dir)")
     parser.add_argument("--holdout", default=None, help="held-out benchmark folder: also bootstrap its scores")
+    parser.add_argument("--holdout_invert", default=None,
+                        help="the held-out sequences with invert crossovers (reproduce.py --holdout_invert): also "
+                             "bootstrap their scores")
     parser.add_argument("--resamples", type=int, default=10000)
     parser.add_argument("--level", type=float, default=0.95, help="coverage of the intervals")
     parser.add_argument("--attribute", default="",
@@ -58,6 +61,8 @@ def main() -> int:
     roots = {"test": Path(args.data).resolve() if args.data else env_settings().synth_ir_dir}
     if args.holdout:
         roots["holdout"] = Path(args.holdout).resolve()
+    if args.holdout_invert:
+        roots["holdout_invert"] = Path(args.holdout_invert).resolve()
     budget = budget_from_args(args)
     print(bootstrap_table(variants[args.variant], variants[reference_name], budget, rules, roots,
                           Path(args.out).resolve(), seeds, args.resamples, args.level, args.threshold, attribute))

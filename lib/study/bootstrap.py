@@ -10,19 +10,21 @@ the record's, so the intervals are those of the runs the tables report.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from lib.study.pipeline import load_split
-from lib.study.reproduce import Budget, DecodingRule, load_records, record_path, results_folder, rule_aucs
+from lib.study.reproduce import (Budget, DecodingRule, ScoredSplit, load_records, record_path, results_folder,
+                                 rule_aucs)
 from lib.study.studies import Variant
 from lib.test.analysis.bootstrap import check_bootstrap_options, paired_bootstrap
 from lib.test.analysis.report import evaluate_trackers, markdown_table
 from lib.utils.antiuav_io import ATTRIBUTES
 from lib.utils.errors import ConfigError, DataError
 
-SPLIT_LABELS = {"test": "test split", "holdout": "held-out set"}
+SPLIT_LABELS = {"test": "test split", "holdout": "held-out set",
+                "holdout_invert": "held-out set, invert crossovers"}
 DEFAULT_LABEL = "checkpoint chosen on the study's val split, default decoding"
 _TOLERANCE = 1e-6
 
@@ -51,7 +53,7 @@ def _attribute_mask(sequences: list, attribute: tuple[str, bool], split: str) ->
     return mask
 
 
-def paired_sequence_aucs(variant: Variant, reference: Variant, budget: Budget, split: Literal["test", "holdout"],
+def paired_sequence_aucs(variant: Variant, reference: Variant, budget: Budget, split: ScoredSplit,
                          rule: DecodingRule | None, out_root: Path, root: Path, seeds: Sequence[int] = (),
                          attribute: tuple[str, bool] | None = None) -> tuple[list[int], np.ndarray, np.ndarray]:
     """The seeds (ascending) that both variants have a record of with ``budget`` (only ``seeds`` when given) and
@@ -94,7 +96,7 @@ def paired_sequence_aucs(variant: Variant, reference: Variant, budget: Budget, s
     return chosen, np.stack(rows[variant.name])[:, keep], np.stack(rows[reference.name])[:, keep]
 
 
-def paired_differences(variant: Variant, reference: Variant, budget: Budget, split: Literal["test", "holdout"],
+def paired_differences(variant: Variant, reference: Variant, budget: Budget, split: ScoredSplit,
                        rule: DecodingRule | None, out_root: Path, root: Path, seeds: Sequence[int] = (),
                        attribute: tuple[str, bool] | None = None) -> tuple[list[int], np.ndarray]:
     """The seeds and the (R, S) per-sequence AUC differences, variant - reference in AUC points, of

@@ -3,11 +3,11 @@ row's runs (as :mod:`lib.study.bootstrap` finds them under the study's ``--out``
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal, Sequence
+from typing import Sequence
 
 from lib.registry import get_script
 from lib.study.pipeline import load_split
-from lib.study.reproduce import Budget, DecodingRule, load_records, results_folder
+from lib.study.reproduce import Budget, DecodingRule, ScoredSplit, load_records, results_folder
 from lib.study.studies import Variant
 from lib.test.analysis.failures import (ConditionCounts, FrameConditions, conditions_from_simulation,
                                         count_conditions, simulate_benchmark_sequence)
@@ -28,7 +28,7 @@ def tracked_search_factor(variant: Variant) -> float:
 
 
 def row_condition_counts(variant: Variant, budget: Budget, rule: DecodingRule | None,
-                         split: Literal["test", "holdout"], conditions: dict[str, FrameConditions], out_root: Path,
+                         split: ScoredSplit, conditions: dict[str, FrameConditions], out_root: Path,
                          seeds: Sequence[int] = (), **options: float) -> tuple[list[int], ConditionCounts]:
     """The seeds used (every recorded seed, or ``seeds``) and the condition counts summed over their runs on
     ``split``, tracked with the default decoding (``rule`` None) or ``rule``; ``options`` go to

@@ -8,6 +8,7 @@ run owns a folder ``<save_dir>`` that holds ``checkpoints/``, ``logs/`` and ``te
 """
 from __future__ import annotations
 
+import json
 import logging
 import subprocess
 import sys
@@ -21,7 +22,9 @@ from lib.test.evaluation.tracker import Tracker
 from lib.test.parameter import build_parameters, default_checkpoint
 from lib.train.train_script import TrainRequest, run as run_training
 from lib.utils.antiuav_io import LABEL_FILE
-from lib.utils.errors import CmrError
+from lib.synthetic.target import DEFAULT_CROSSOVER
+from lib.synthetic.writer import CONFIG_FILE, config_crossover
+from lib.utils.errors import CmrError, ConfigError
 
 LOGGER = logging.getLogger("lib.study")
 BENCHMARK_SPLITS = {"train": 40, "val": 8, "test": 20}
@@ -54,15 +57,31 @@ def benchmark_complete(root: Path, splits: dict[str, int]) -> bool:
     return all(len(list((root / split).glob(f"*/{LABEL_FILE}"))) >= count for split, count in splits.items())
 
 
-def ensure_benchmark(root: Path, splits: dict[str, int], frames: str, seed: int) -> None:
-    """Generate the synthetic benchmark at ``root`` with ``tracking/make_synthetic.py`` unless it is complete
-    (the generator itself resumes an interrupted generation)."""
+def _check_crossover_model(root: Path, crossover: str) -> None:
+    """ConfigError when the ``synth_config.json`` under ``root`` (if there is one) records another crossover model
+    than ``crossover``: a held-out set given for the other one."""
+    path = root / CONFIG_FILE
+    if not path.is_file():
+        return
+    try:
+        found = config_crossover(json.loads(path.read_text()), path)
+    except json.JSONDecodeError as err:
+        raise ConfigError(f"{path}: malformed JSON ({err})") from err
+    if found != crossover:
+        raise ConfigError(f"{path}: the benchmark at {root} has {found!r} crossovers, this option needs {crossover!r}")
+
+
+def ensure_benchmark(root: Path, splits: dict[str, int], frames: str, seed: int,
+                     crossover: str = DEFAULT_CROSSOVER) -> None:
+    """Generate the synthetic benchmark at ``root`` with ``tracking/make_synthetic.py`` (crossover model
+    ``crossover``) unless it is complete (the generator itself resumes an interrupted generation)."""
     if benchmark_complete(root, splits):
+        _check_crossover_model(root, crossover)
         LOGGER.info("synthetic benchmark found at %s", root)
         return
     spec = ",".join(f"{split}={count}" for split, count in splits.items())
     cmd = [sys.executable, str(REPO_ROOT / "tracking" / "make_synthetic.py"), "--out", str(root), "--seed", str(seed),
-           "--splits", spec, "--frames", frames]
+           "--splits", spec, "--frames", frames, "--crossover", crossover]
     LOGGER.info("generating the synthetic benchmark: %s", " ".join(cmd[1:]))
     if subprocess.run(cmd, check=False).returncode != 0:
         raise CmrError(f"generating the synthetic benchmark at {root} failed (see the message above)")

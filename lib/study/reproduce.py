@@ -5,7 +5,9 @@ Each finished run writes ``docs/results/runs/<variant>__seed<k>.json`` (scores a
 whose JSON exists is skipped, so a study can be completed over several sittings, and the tables
 (``docs/results/<study>.md``) are always regenerated from those files. With a held-out benchmark (``--holdout``,
 more test sequences from another generator seed, nothing chosen on it), the chosen checkpoint of each run is also
-tracked there once and the scores are added to its JSON under ``"holdout"``. Test-time decoding rules
+tracked there once and the scores are added to its JSON under ``"holdout"``; likewise on the same held-out
+sequences rendered with the ``invert`` crossover model (``--holdout_invert``, docs/synthetic.md) under
+``"holdout_invert"``. Test-time decoding rules
 (:data:`DECODING_RULES`, ``--rules``; two of them choose the checkpoint differently: the last one, or the best one on
 a larger val benchmark, ``--large_val``) are a model choice too: each run is tracked with each rule on val, test and
 the held-out set, the scores go under ``"rules"``, and a second table marks the rule that the val split picks for
@@ -44,6 +46,12 @@ METRICS = ("auc", "p", "p_norm", "sa")
 HOLDOUT_RUN_ID = 60  # results of the held-out set go to <config>_060/ beside the val passes' <config>_<epoch>/
 LARGE_VAL_RUN_ID = 1000  # the larger val benchmark's pass of epoch e goes to <config>_<1000 + e>/
 LAST_EPOCH_RUN_ID = 74
+# Held-out benchmarks that the chosen checkpoint of a run is tracked on once (``split`` -> results folder run id).
+HOLDOUT_RUN_IDS = {"holdout": HOLDOUT_RUN_ID, "holdout_invert": 82}
+HoldoutSplit = Literal["holdout", "holdout_invert"]
+HOLDOUT_LABELS = {"holdout": "the held-out set", "holdout_invert": "the held-out set with invert crossovers"}
+# The splits whose result folders :func:`results_folder` finds.
+ScoredSplit = Literal["test", "holdout", "holdout_invert"]
 
 
 @dataclass(frozen=True)
@@ -211,24 +219,26 @@ def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, ou
 
 
 def score_holdout(variant: Variant, seed: int, budget: Budget, holdout_root: Path, out_root: Path,
-                  threads: int = 0) -> dict[str, Any]:
+                  threads: int = 0, split: HoldoutSplit = "holdout") -> dict[str, Any]:
     """Track the held-out ``synth_ir_test`` split under ``holdout_root`` with the run's chosen checkpoint, once, and
-    add its scores to the run's record as ``"holdout"`` (a record that has them is returned unchanged).
+    add its scores to the run's record as ``record[split]`` (a record that has them is returned unchanged); the
+    results go to the folder of run id ``HOLDOUT_RUN_IDS[split]``.
 
     Raises:
         ConfigError: the record's checkpoint is not under ``out_root`` (a clone that did not train the run).
     """
     path = record_path(variant, seed, budget)
     record = json.loads(path.read_text())
-    if "holdout" in record:
+    if split in record:
         return record
     run = _run(variant, seed, budget, out_root)
-    _require_checkpoint(run, record["chosen_epoch"], path, "the held-out set")
+    _require_checkpoint(run, record["chosen_epoch"], path, HOLDOUT_LABELS[split])
     started = time.perf_counter()
-    scores = _split_scores(run, "synth_ir_test", holdout_root, record["chosen_epoch"], HOLDOUT_RUN_ID, threads)
-    record["holdout"] = {**scores, "wall_time_s": round(time.perf_counter() - started, 1)}
+    scores = _split_scores(run, "synth_ir_test", holdout_root, record["chosen_epoch"], HOLDOUT_RUN_IDS[split],
+                           threads)
+    record[split] = {**scores, "wall_time_s": round(time.perf_counter() - started, 1)}
     atomic_write_json(path, record, indent=1)
-    LOGGER.info("%s seed %d: held-out AUC %.1f", variant.name, seed, record["holdout"]["auc"])
+    LOGGER.info("%s seed %d: %s AUC %.1f", variant.name, seed, split, record[split]["auc"])
     return record
 
 
@@ -246,18 +256,19 @@ def _results_run_ids(rule: DecodingRule | None, record: dict[str, Any], epoch: i
     """Results folder (``run_id``) of each split for ``rule`` (``None``: the default) tracking the checkpoint of
     ``epoch``. A rule without options decodes like the default, so it reads the passes that already tracked that
     checkpoint: the training's val pass, the study's test and held-out passes of the chosen epoch, the
-    ``last_epoch`` rule's of the last epoch; anything else goes to the rule's own folders."""
+    ``last_epoch`` rule's of the last epoch; anything else goes to the rule's own folders. Only the chosen epoch
+    with the default decoding is tracked on ``holdout_invert``."""
     if rule is not None and rule.options:
         return {"val": rule.run_id, "test": rule.run_id, "holdout": rule.run_id + 1}
     if epoch == record["chosen_epoch"]:
-        return {"val": epoch, "test": None, "holdout": HOLDOUT_RUN_ID}
+        return {"val": epoch, "test": None, **HOLDOUT_RUN_IDS}
     if epoch == record["budget"]["epochs"]:
         return {"val": epoch, "test": LAST_EPOCH_RUN_ID, "holdout": LAST_EPOCH_RUN_ID + 1}
     return {"val": epoch, "test": rule.run_id, "holdout": rule.run_id + 1}
 
 
 def results_folder(variant: Variant, record: dict[str, Any], out_root: Path, rule: DecodingRule | None,
-                   split: Literal["test", "holdout"]) -> Path:
+                   split: ScoredSplit) -> Path:
     """The folder of result files from which ``record``'s AUC on ``split`` was scored, with the default decoding
     (``rule`` None) or with ``rule``; the run's folders are under ``out_root`` as :func:`run_study` made them.
 
@@ -329,12 +340,14 @@ def score_rule(variant: Variant, seed: int, budget: Budget, rule: DecodingRule, 
 
 def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out_root: Path,
               threads: int = 0, only: Sequence[str] = (), holdout_root: Path | None = None,
-              rules: Sequence[DecodingRule] = (), large_val_root: Path | None = None) -> Path:
+              rules: Sequence[DecodingRule] = (), large_val_root: Path | None = None,
+              holdout_invert_root: Path | None = None) -> Path:
     """Execute every missing run of ``study`` (a run whose JSON exists is skipped), seed by seed so that an
     interrupted study holds complete seeds, then rebuild its table and return its path. ``only`` restricts it to
     those variant names; with ``holdout_root`` every run is also scored on that held-out benchmark
-    (:func:`score_holdout`); every rule of ``rules`` that applies to a run's tracker is scored too
-    (:func:`score_rule`, a ``large_val`` rule on ``large_val_root``)."""
+    (:func:`score_holdout`), and with ``holdout_invert_root`` on that one (as ``"holdout_invert"``); every rule of
+    ``rules`` that applies to a run's tracker is scored too (:func:`score_rule`, a ``large_val`` rule on
+    ``large_val_root``)."""
     variants = get_study(study)
     unknown = sorted(set(only) - {v.name for v in variants})
     if unknown:
@@ -351,6 +364,8 @@ def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out
                 execute_run(variant, seed, budget, data_root, out_root, threads)
             if holdout_root is not None:
                 score_holdout(variant, seed, budget, holdout_root, out_root, threads)
+            if holdout_invert_root is not None:
+                score_holdout(variant, seed, budget, holdout_invert_root, out_root, threads, "holdout_invert")
             for rule in rules:
                 if variant.script in rule.scripts:
                     score_rule(variant, seed, budget, rule, data_root, out_root, holdout_root, large_val_root,
@@ -455,23 +470,24 @@ def _per_seed(values: dict[int, float]) -> str:
 
 
 def rule_aucs(record: dict[str, Any], rule: str | None) -> dict[str, float]:
-    """AUC per split (``val``, ``test``, ``holdout``) of ``record`` decoded with the rule named ``rule``; ``None``
-    is the default rule, whose val AUC is the study's own val pass of the chosen epoch."""
+    """AUC per split (``val``, ``test``, ``holdout``; ``holdout_invert`` for the default rule) of ``record`` decoded
+    with the rule named ``rule``; ``None`` is the default rule, whose val AUC is the study's own val pass of the
+    chosen epoch."""
     if rule is None:
         aucs = {"val": record["val_auc"][str(record["chosen_epoch"])], "test": record["test"]["auc"]}
-        if "holdout" in record:
-            aucs["holdout"] = record["holdout"]["auc"]
+        aucs.update({split: record[split]["auc"] for split in HOLDOUT_RUN_IDS if split in record})
         return aucs
     scored = record.get("rules", {}).get(rule, {})
     return {split: scored[split]["auc"] for split in RULE_SPLITS if split in scored}
 
 
 def aucs_by_split(records: list[dict[str, Any]], rule: str | None) -> dict[str, dict[int, float]]:
-    """``{split: {seed: AUC}}`` of ``records`` decoded with ``rule`` (see :func:`rule_aucs`)."""
+    """``{split: {seed: AUC}}`` of ``records`` decoded with ``rule`` (see :func:`rule_aucs`); every split of
+    :data:`RULE_SPLITS` is a key, ``holdout_invert`` only where a record has it."""
     table: dict[str, dict[int, float]] = {split: {} for split in RULE_SPLITS}
     for record in records:
         for split, auc in rule_aucs(record, rule).items():
-            table[split][record["seed"]] = auc
+            table.setdefault(split, {})[record["seed"]] = auc
     return table
 
 

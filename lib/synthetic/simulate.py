@@ -93,14 +93,14 @@ def _fast_motion(rng: np.random.Generator, plan: SequencePlan) -> tuple[int, int
 
 
 def _target(rng: np.random.Generator, plan: SequencePlan, camera: CameraPath, dashes: int,
-            hidden: list[slice]) -> tgt.TargetState:
+            hidden: list[slice], crossover: str) -> tgt.TargetState:
     n = plan.num_frames
     size = tgt.size_path(rng, plan, camera.zoom)
     region = tgt.motion_region(plan.scene, float(size.max()))
     path = tgt.smooth_path(rng, n, plan.target_speed, region, tgt.place_dashes(rng, n, dashes))
     if plan.ov:
         path = tgt.add_exits(rng, path, _event_count(n), plan.jitter, hidden)
-    return tgt.TargetState(path=path, size=size, contrast=tgt.contrast_path(rng, n, plan.tc),
+    return tgt.TargetState(path=path, size=size, contrast=tgt.contrast_path(rng, n, plan.tc, crossover),
                            yaw=tgt.yaw_path(rng, n))
 
 
@@ -179,14 +179,16 @@ def _labels(camera: CameraPath, state: tgt.TargetState, world: np.ndarray,
     return exist, boxes, outside
 
 
-def simulate_sequence(seed: int, split: str, index: int, frames: FrameRange) -> Simulation:
-    """Simulate sequence ``index`` of ``split`` (deterministic in the arguments)."""
+def simulate_sequence(seed: int, split: str, index: int, frames: FrameRange,
+                      crossover: str = tgt.DEFAULT_CROSSOVER) -> Simulation:
+    """Simulate sequence ``index`` of ``split`` (deterministic in the arguments) with the crossover model
+    ``crossover`` (a key of :data:`lib.synthetic.target.CROSSOVER_TROUGHS`)."""
     rng = sequence_rng(seed, split, index, SIM_STREAM)
     plan = draw_plan(seed, split, index, frames, rng)
     shakes, dashes = _fast_motion(rng, plan)
     hidden = _hiding_windows(rng, plan.num_frames, _event_count(plan.num_frames)) if plan.oc else []
     camera = simulate_camera(rng, plan.num_frames, plan.jitter, shakes, hidden)
-    state = _target(rng, plan, camera, dashes, hidden)
+    state = _target(rng, plan, camera, dashes, hidden, crossover)
     world = camera.unproject_smooth(state.path)
     ground, layout = _layout(rng, plan, camera, state, world, hidden)
     image = state.path + camera.jitter

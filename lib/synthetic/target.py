@@ -73,8 +73,18 @@ def size_path(rng: np.random.Generator, plan: SequencePlan, zoom: np.ndarray) ->
     return np.stack([side * np.exp(log_aspect), side * np.exp(-log_aspect)], axis=1) * np.exp(flicker)
 
 
-def contrast_path(rng: np.random.Generator, n: int, crossover: bool) -> np.ndarray:
-    """(N,) contrast: 30-90 grey levels with slow variation; a crossover dips it to -0.5..0.05 of that."""
+# Crossover models: the range of the trough as a fraction of the target's mean contrast. ``fade`` (the default)
+# holds about a third of the crossovers near zero, where the target is invisible in a frame and in a frame
+# difference alike; ``invert`` (a diagnostic benchmark, docs/synthetic.md) makes every trough an inversion of at least
+# a quarter of the contrast, so the target passes through zero only on the ramps. Both take the same random draw, so
+# a sequence differs between them in its crossover's depth only.
+CROSSOVER_TROUGHS = {"fade": (-0.5, 0.05), "invert": (-0.5, -0.25)}
+DEFAULT_CROSSOVER = "fade"
+
+
+def contrast_path(rng: np.random.Generator, n: int, crossover: bool, model: str = DEFAULT_CROSSOVER) -> np.ndarray:
+    """(N,) contrast: 30-90 grey levels with slow variation; a crossover dips it to a trough drawn from
+    ``CROSSOVER_TROUGHS[model]`` times its mean (-0.5..0.05 for ``fade``)."""
     base = rng.uniform(30.0, 90.0) * (1.0 + 0.1 * smooth_noise(rng, n, 0.98)[:, 0])
     if not crossover:
         return base
@@ -82,7 +92,7 @@ def contrast_path(rng: np.random.Generator, n: int, crossover: bool) -> np.ndarr
     ramp = max(2, int(n * rng.uniform(0.03, 0.12)))
     start = int(rng.integers(0, max(1, n - hold - ramp)))
     dip = raised_cosine(n, start, ramp, hold)
-    trough = rng.uniform(-0.5, 0.05)
+    trough = rng.uniform(*CROSSOVER_TROUGHS[model])
     return base * (1.0 - dip) + base.mean() * trough * dip
 
 

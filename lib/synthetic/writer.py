@@ -5,7 +5,9 @@
 :func:`lib.utils.antiuav_io.list_sequences`), its attribute file is written atomically, and the folder is renamed
 into place last: a sequence folder that exists is complete. On a rerun, complete sequences are kept and anything
 else is regenerated; every sequence depends only on (seed, split, index, frames), so the result is byte-identical.
-Temporary folders left by an interrupted run are removed. ``<out>/synth_config.json`` records the arguments; a rerun with another seed or frame range is refused.
+Temporary folders left by an interrupted run are removed. ``<out>/synth_config.json`` records the arguments (the
+crossover model only when it is not the default ``fade``); a rerun with another seed, frame range or crossover
+model is refused.
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ from tqdm import tqdm
 from lib.synthetic.plan import FrameRange
 from lib.synthetic.render import SequenceRenderer
 from lib.synthetic.simulate import Simulation, sequence_name, simulate_sequence
+from lib.synthetic.target import CROSSOVER_TROUGHS, DEFAULT_CROSSOVER
 from lib.utils.antiuav_io import ATTRIBUTES, LABEL_FILE, check_sequence_name, format_attributes, read_label_file
 from lib.utils.errors import CmrError, DataError
 from lib.utils.io import atomic_write_json, atomic_write_text
@@ -65,9 +68,10 @@ def encode_frame(frame: np.ndarray) -> bytes:
     return buffer.tobytes()
 
 
-def iter_sequence(seed: int, split: str, index: int, frames: FrameRange) -> Iterator[tuple[np.ndarray, int, list]]:
+def iter_sequence(seed: int, split: str, index: int, frames: FrameRange,
+                  crossover: str = DEFAULT_CROSSOVER) -> Iterator[tuple[np.ndarray, int, list]]:
     """Yield ``(frame, exist, gt_rect)`` per frame in memory: (H, W, 3) uint8, 0/1, ``[x, y, w, h]`` or ``[]``."""
-    sim = simulate_sequence(seed, split, index, frames)
+    sim = simulate_sequence(seed, split, index, frames, crossover)
     labels = sim.label_json()
     for frame, exist, rect in zip(SequenceRenderer(sim, seed, split, index), labels["exist"], labels["gt_rect"]):
         yield frame, exist, rect
@@ -107,13 +111,33 @@ def write_sequence(split_dir: Path, sim: Simulation, seed: int, split: str, inde
     temp.rename(final)
 
 
-def _check_config(out: Path, seed: int, frames: FrameRange) -> None:
+def check_crossover(model: str, where: str) -> str:
+    """``model`` if it names a crossover model of :data:`CROSSOVER_TROUGHS`, else CmrError naming ``where``."""
+    if model not in CROSSOVER_TROUGHS:
+        raise CmrError(f"{where}: crossover model must be one of {', '.join(CROSSOVER_TROUGHS)}, got {model!r}")
+    return model
+
+
+def config_crossover(config: dict, path: Path) -> str:
+    """The crossover model that the ``synth_config.json`` content ``config`` (read from ``path``) records; an
+    unknown one raises DataError naming ``path``."""
+    model = config.get("crossover", DEFAULT_CROSSOVER)
+    if model not in CROSSOVER_TROUGHS:
+        raise DataError(f"{path}: unknown crossover model {model!r} (one of {', '.join(CROSSOVER_TROUGHS)})")
+    return model
+
+
+def _check_config(out: Path, seed: int, frames: FrameRange, crossover: str) -> None:
     """Write ``synth_config.json`` or check that an existing one matches; unwritable ``out`` raises CmrError."""
     config = {"generator_version": GENERATOR_VERSION, "seed": seed, "frames": [frames.lo, frames.hi]}
+    if crossover != DEFAULT_CROSSOVER:
+        config["crossover"] = crossover
     path = out / CONFIG_FILE
     try:
         if path.is_file():
             found = json.loads(path.read_text())
+            if isinstance(found, dict) and found.get("crossover") == DEFAULT_CROSSOVER:
+                del found["crossover"]
             if found != config:
                 raise CmrError(f"{path}: output was generated with {found}, not {config}; use another --out")
             return
@@ -126,10 +150,11 @@ def _check_config(out: Path, seed: int, frames: FrameRange) -> None:
 
 
 def generate_dataset(out: str | Path, seed: int, splits: list[tuple[str, int]], frames: FrameRange,
-                     progress: bool = True) -> dict[str, int]:
-    """Write (or complete) the benchmark; returns ``{"written": n, "kept": m}``."""
+                     progress: bool = True, crossover: str = DEFAULT_CROSSOVER) -> dict[str, int]:
+    """Write (or complete) the benchmark with the crossover model ``crossover``; returns ``{"written": n,
+    "kept": m}``."""
     out = Path(out)
-    _check_config(out, seed, frames)
+    _check_config(out, seed, frames, check_crossover(crossover, "--crossover"))
     for split, _ in splits:
         for stale in (out / split).glob(".tmp-*"):
             shutil.rmtree(stale, ignore_errors=True)
@@ -138,7 +163,7 @@ def generate_dataset(out: str | Path, seed: int, splits: list[tuple[str, int]], 
     for split, index in tqdm(jobs, desc="synthetic sequences", unit="seq", disable=not progress):
         split_dir = out / split
         name = sequence_name(split, index)
-        sim = simulate_sequence(seed, split, index, frames)
+        sim = simulate_sequence(seed, split, index, frames, crossover)
         if is_complete(split_dir / name, split_dir / "att" / f"{name}.txt", sim.num_frames):
             counts["kept"] += 1
             continue

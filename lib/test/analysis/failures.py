@@ -34,7 +34,7 @@ import numpy as np
 from lib.synthetic.attributes import FM_SPEED, TC_LEVEL
 from lib.synthetic.plan import FrameRange
 from lib.synthetic.simulate import Simulation, simulate_sequence
-from lib.synthetic.writer import CONFIG_FILE
+from lib.synthetic.writer import CONFIG_FILE, config_crossover
 from lib.test.analysis.metrics import box_iou
 from lib.utils.errors import DataError
 
@@ -87,7 +87,8 @@ def simulate_benchmark_sequence(root: Path, name: str) -> Simulation:
     if match is None:
         raise DataError(f"{name!r}: not a synthetic sequence name (synth_<split>_<index>)")
     split, index = match.group(1), int(match.group(2))
-    sim = simulate_sequence(seed, split, index, FrameRange(int(lo), int(hi)))
+    crossover = config_crossover(config, config_path)
+    sim = simulate_sequence(seed, split, index, FrameRange(int(lo), int(hi)), crossover)
     label_path = root / split / name / "IR_label.json"
     try:
         on_disk = json.loads(label_path.read_text())
