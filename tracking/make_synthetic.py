@@ -12,8 +12,8 @@ import argparse
 import _init_paths  # noqa: F401
 
 from lib.synthetic.montage import make_montage
-from lib.synthetic.target import CROSSOVER_TROUGHS, DEFAULT_CROSSOVER
 from lib.synthetic.stats import compute_statistics, format_table, read_dataset
+from lib.synthetic.target import CROSSOVER_TROUGHS, DEFAULT_CROSSOVER
 from lib.synthetic.writer import generate_dataset, parse_frames, parse_splits
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import CmrError, run_cli

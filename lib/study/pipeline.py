@@ -16,14 +16,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from lib.registry import REPO_ROOT, get_script
+from lib.synthetic.target import DEFAULT_CROSSOVER
+from lib.synthetic.writer import CONFIG_FILE, config_crossover
 from lib.test.evaluation.datasets import Sequence, get_dataset
 from lib.test.evaluation.running import run_dataset
 from lib.test.evaluation.tracker import Tracker
 from lib.test.parameter import build_parameters, default_checkpoint
 from lib.train.train_script import TrainRequest, run as run_training
 from lib.utils.antiuav_io import LABEL_FILE
-from lib.synthetic.target import DEFAULT_CROSSOVER
-from lib.synthetic.writer import CONFIG_FILE, config_crossover
 from lib.utils.errors import CmrError, ConfigError
 
 LOGGER = logging.getLogger("lib.study")

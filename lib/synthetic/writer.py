@@ -4,7 +4,8 @@
 ``<out>/<split>/att/<seq>.txt``. A sequence is rendered into a hidden temporary folder (``.tmp-<seq>``, ignored by
 :func:`lib.utils.antiuav_io.list_sequences`), its attribute file is written atomically, and the folder is renamed
 into place last: a sequence folder that exists is complete. On a rerun, complete sequences are kept and anything
-else is regenerated; every sequence depends only on (seed, split, index, frames), so the result is byte-identical.
+else is regenerated; every sequence depends only on (seed, split, index, frames, crossover model), so the result
+is byte-identical.
 Temporary folders left by an interrupted run are removed. ``<out>/synth_config.json`` records the arguments (the
 crossover model only when it is not the default ``fade``); a rerun with another seed, frame range or crossover
 model is refused.
@@ -68,10 +69,9 @@ def encode_frame(frame: np.ndarray) -> bytes:
     return buffer.tobytes()
 
 
-def iter_sequence(seed: int, split: str, index: int, frames: FrameRange,
-                  crossover: str = DEFAULT_CROSSOVER) -> Iterator[tuple[np.ndarray, int, list]]:
+def iter_sequence(seed: int, split: str, index: int, frames: FrameRange) -> Iterator[tuple[np.ndarray, int, list]]:
     """Yield ``(frame, exist, gt_rect)`` per frame in memory: (H, W, 3) uint8, 0/1, ``[x, y, w, h]`` or ``[]``."""
-    sim = simulate_sequence(seed, split, index, frames, crossover)
+    sim = simulate_sequence(seed, split, index, frames)
     labels = sim.label_json()
     for frame, exist, rect in zip(SequenceRenderer(sim, seed, split, index), labels["exist"], labels["gt_rect"]):
         yield frame, exist, rect
