@@ -8,7 +8,6 @@ run owns a folder ``<save_dir>`` that holds ``checkpoints/``, ``logs/`` and ``te
 """
 from __future__ import annotations
 
-import json
 import logging
 import subprocess
 import sys
@@ -17,7 +16,7 @@ from pathlib import Path
 
 from lib.registry import REPO_ROOT, get_script
 from lib.synthetic.target import DEFAULT_CROSSOVER
-from lib.synthetic.writer import CONFIG_FILE, config_crossover
+from lib.synthetic.writer import CONFIG_FILE, read_config
 from lib.test.evaluation.datasets import Sequence, get_dataset
 from lib.test.evaluation.running import run_dataset
 from lib.test.evaluation.tracker import Tracker
@@ -60,15 +59,12 @@ def benchmark_complete(root: Path, splits: dict[str, int]) -> bool:
 def _check_crossover_model(root: Path, crossover: str) -> None:
     """ConfigError when the ``synth_config.json`` under ``root`` (if there is one) records another crossover model
     than ``crossover``: a held-out set given for the other one."""
-    path = root / CONFIG_FILE
-    if not path.is_file():
+    if not (root / CONFIG_FILE).is_file():
         return
-    try:
-        found = config_crossover(json.loads(path.read_text()), path)
-    except json.JSONDecodeError as err:
-        raise ConfigError(f"{path}: malformed JSON ({err})") from err
+    found = read_config(root).crossover
     if found != crossover:
-        raise ConfigError(f"{path}: the benchmark at {root} has {found!r} crossovers, this option needs {crossover!r}")
+        raise ConfigError(f"{root / CONFIG_FILE}: the benchmark at {root} has {found!r} crossovers, this option "
+                          f"needs {crossover!r}")
 
 
 def ensure_benchmark(root: Path, splits: dict[str, int], frames: str, seed: int,

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import re
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
@@ -118,13 +119,29 @@ def check_crossover(model: str, where: str) -> str:
     return model
 
 
-def config_crossover(config: dict, path: Path) -> str:
-    """The crossover model that the ``synth_config.json`` content ``config`` (read from ``path``) records; an
-    unknown one raises DataError naming ``path``."""
-    model = config.get("crossover", DEFAULT_CROSSOVER)
-    if model not in CROSSOVER_TROUGHS:
-        raise DataError(f"{path}: unknown crossover model {model!r} (one of {', '.join(CROSSOVER_TROUGHS)})")
-    return model
+@dataclass(frozen=True)
+class BenchmarkConfig:
+    """What ``<out>/synth_config.json`` records: the generator seed, frame range and crossover model."""
+
+    seed: int
+    frames: FrameRange
+    crossover: str
+
+
+def read_config(root: Path) -> BenchmarkConfig:
+    """The config of the benchmark generated into ``root``; DataError naming the file when it is missing, malformed
+    or names an unknown crossover model."""
+    path = root / CONFIG_FILE
+    try:
+        config = json.loads(path.read_text())
+        seed, (lo, hi) = int(config["seed"]), config["frames"]
+        crossover = config.get("crossover", DEFAULT_CROSSOVER)
+        frames = FrameRange(int(lo), int(hi))
+    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as err:
+        raise DataError(f"{path}: not a synthetic benchmark config ({err})") from err
+    if crossover not in CROSSOVER_TROUGHS:
+        raise DataError(f"{path}: unknown crossover model {crossover!r} (one of {', '.join(CROSSOVER_TROUGHS)})")
+    return BenchmarkConfig(seed, frames, crossover)
 
 
 def _check_config(out: Path, seed: int, frames: FrameRange, crossover: str) -> None:

@@ -32,9 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from lib.synthetic.attributes import FM_SPEED, TC_LEVEL
-from lib.synthetic.plan import FrameRange
 from lib.synthetic.simulate import Simulation, simulate_sequence
-from lib.synthetic.writer import CONFIG_FILE, config_crossover
+from lib.synthetic.writer import read_config
 from lib.test.analysis.metrics import box_iou
 from lib.utils.errors import DataError
 
@@ -77,25 +76,19 @@ def simulate_benchmark_sequence(root: Path, name: str) -> Simulation:
         DataError: ``root`` has no readable config, ``name`` is not a synthetic sequence name, or the labels on
             disk differ from the simulation (another generator version or a modified benchmark).
     """
-    config_path = root / CONFIG_FILE
-    try:
-        config = json.loads(config_path.read_text())
-        seed, (lo, hi) = int(config["seed"]), config["frames"]
-    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as err:
-        raise DataError(f"{config_path}: not a synthetic benchmark config ({err})") from err
+    config = read_config(root)
     match = _NAME.match(name)
     if match is None:
         raise DataError(f"{name!r}: not a synthetic sequence name (synth_<split>_<index>)")
     split, index = match.group(1), int(match.group(2))
-    crossover = config_crossover(config, config_path)
-    sim = simulate_sequence(seed, split, index, FrameRange(int(lo), int(hi)), crossover)
+    sim = simulate_sequence(config.seed, split, index, config.frames, config.crossover)
     label_path = root / split / name / "IR_label.json"
     try:
         on_disk = json.loads(label_path.read_text())
     except (OSError, json.JSONDecodeError) as err:
         raise DataError(f"{label_path}: cannot read the labels ({err})") from err
     if on_disk != sim.label_json():
-        raise DataError(f"{label_path}: labels differ from the simulation of {name} with seed {seed}")
+        raise DataError(f"{label_path}: labels differ from the simulation of {name} with seed {config.seed}")
     return sim
 
 
