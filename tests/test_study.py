@@ -69,6 +69,7 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
     cells = dict(zip([c.strip() for c in header.split("|")], [c.strip() for c in row.split("|")]))
     assert cells["variant"] == "OSTrack baseline" and cells["held-out AUC"] == f"{scored['holdout']['auc']:.1f}"
     assert "`holdout` (2 sequences)" in (study_env / "results" / "main__2x32v1.md").read_text()
+    assert "invert crossovers" not in study_table("main", TINY)
     inverted = study_env / "holdout_invert"
     write_tiny_dataset(inverted, {"test": 3}, num_frames=10)
     run_study("main", [0], TINY, data, study_env / "out", holdout_root=holdout, holdout_invert_root=inverted)
@@ -79,6 +80,13 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
     assert reproduce.results_folder(variant, both, study_env / "out", None, "holdout_invert") == \
         (held_out_results / "vit_tiny_synth_082" / "synth_ir_test").resolve()
     assert len(list((held_out_results / "vit_tiny_synth_082" / "synth_ir_test").glob("seq_00[0-9].txt"))) == 3
+    header, _, row = study_table("main", TINY).splitlines()
+    cells = dict(zip([c.strip() for c in header.split("|")], [c.strip() for c in row.split("|")]))
+    assert cells["held-out AUC, invert crossovers"] == f"{both['holdout_invert']['auc']:.1f}"
+    assert cells["held-out AUC"] == f"{both['holdout']['auc']:.1f}" and cells["its ΔAUC"] == "-"
+    run_study("main", [0], TINY, data, study_env / "out")  # rewrites the tables from the records
+    assert "Invert crossovers: the same on `holdout_invert` (3 sequences)" in \
+        (study_env / "results" / "main__2x32v1.md").read_text()
     path.write_text(json.dumps(scored))
     mtime = path.stat().st_mtime_ns
     shutil.rmtree(study_env / "out" / "ostrack" / "seed0__2x32v1" / "checkpoints")

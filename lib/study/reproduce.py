@@ -422,7 +422,7 @@ def paired_gap(row: dict[int, float], reference: dict[int, float]) -> PairedGap:
 
 
 def _delta(records: list[dict[str, Any]], ref_records: list[dict[str, Any]], split: str, is_reference: bool) -> str:
-    """:func:`paired_gap` of ``records`` over ``ref_records`` on ``split`` (``test`` or ``holdout``), formatted: a
+    """:func:`paired_gap` of ``records`` over ``ref_records`` on ``split`` (``test`` or a held-out one), formatted: a
     one-seed row is compared with the reference's run of the same seed."""
     gap = paired_gap({r["seed"]: r[split]["auc"] for r in records if split in r},
                      {r["seed"]: r[split]["auc"] for r in ref_records if split in r})
@@ -440,24 +440,31 @@ def reference_variant(study: str) -> Variant:
 
 def study_table(study: str, budget: Budget = Budget()) -> str:
     """Markdown table: per variant the test scores (mean ± std over seeds), ΔAUC to the reference row (same
-    seeds), the held-out AUC and its ΔAUC, the seeds, the chosen epochs and the paper's numbers."""
+    seeds), the held-out AUC and its ΔAUC (and the same on ``holdout_invert`` where a run of the study has it),
+    the seeds, the chosen epochs and the paper's numbers."""
     reference = reference_variant(study)
     ref_records = load_records(reference, budget)
+    by_variant = [(variant, load_records(variant, budget)) for variant in get_study(study)]
+    held_out = [split for split in HOLDOUT_RUN_IDS
+                if split == "holdout" or any(split in r for _, records in by_variant for r in records)]
     rows = []
-    for variant in get_study(study):
-        records = load_records(variant, budget)
+    for variant, records in by_variant:
         cells = [variant.label]
         for key in METRICS:
             cells.append(_mean_std([r["test"][key] for r in records]))
         cells.append(_delta(records, ref_records, "test", variant is reference))
-        cells.append(_mean_std([r["holdout"]["auc"] for r in records if "holdout" in r]))
-        cells.append(_delta(records, ref_records, "holdout", variant is reference))
+        for split in held_out:
+            cells.append(_mean_std([r[split]["auc"] for r in records if split in r]))
+            cells.append(_delta(records, ref_records, split, variant is reference))
         cells.append(",".join(str(r["seed"]) for r in records) or "-")
         cells.append(",".join(str(r["chosen_epoch"]) for r in records) or "-")
         cells.append(" / ".join(f"{v:.1f}" for v in variant.paper) if variant.paper else "-")
         rows.append(cells)
-    header = ["variant", "AUC", "P", "P_norm", "SA", f"ΔAUC vs {reference.label} (same seeds)", "held-out AUC",
-              "held-out ΔAUC", "seeds", "epochs", "paper AUC / P / P_norm / SA"]
+    columns = {"holdout": ["held-out AUC", "held-out ΔAUC"],
+               "holdout_invert": ["held-out AUC, invert crossovers", "its ΔAUC"]}
+    header = ["variant", "AUC", "P", "P_norm", "SA", f"ΔAUC vs {reference.label} (same seeds)",
+              *[name for split in held_out for name in columns[split]], "seeds", "epochs",
+              "paper AUC / P / P_norm / SA"]
     return markdown_table(header, rows)
 
 
@@ -552,12 +559,22 @@ def val_curve_figure(study: str, budget: Budget = Budget()) -> Figure:
     return fig
 
 
+def _described_sets(records: list[dict[str, Any]], split: str) -> str:
+    """``"`root` (n sequences), ..."`` of the benchmarks that ``records`` scored ``split`` on ("" if none)."""
+    sets = sorted({(r[split]["root"], r[split]["sequences"]) for r in records if split in r})
+    return ", ".join(f"`{root}` ({count} sequences)" for root, count in sets)
+
+
 def _holdout_note(records: list[dict[str, Any]]) -> str:
-    sets = sorted({(r["holdout"]["root"], r["holdout"]["sequences"]) for r in records if "holdout" in r})
-    if not sets:
+    described = _described_sets(records, "holdout")
+    if not described:
         return "No run was scored on a held-out set (`--holdout`)."
-    described = ", ".join(f"`{root}` ({count} sequences)" for root, count in sets)
-    return f"Held-out: the chosen checkpoint tracked once on the test split of {described}; nothing chosen on it."
+    note = f"Held-out: the chosen checkpoint tracked once on the test split of {described}; nothing chosen on it."
+    inverted = _described_sets(records, "holdout_invert")
+    if inverted:
+        note += (f" Invert crossovers: the same on {inverted}, the held-out sequences with every crossover inverted "
+                 "(`make_synthetic.py --crossover invert`, docs/synthetic.md).")
+    return note
 
 
 def write_tables(study: str, budget: Budget = Budget()) -> Path:
