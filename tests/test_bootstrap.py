@@ -135,6 +135,12 @@ def test_paired_differences_are_the_per_sequence_auc_gaps_of_each_seed(study_run
     one_seed = bootstrap_table(env["full"], env["baseline"], Budget(), [rule], {"test": env["root"]}, env["out"],
                                seeds=[0], resamples=200)
     assert "- (one seed)" in one_seed and f"{rule_diffs.mean():+.1f}" in one_seed
+    default_only = bootstrap_table(env["full"], env["baseline"], Budget(), [None, rule],
+                                   {"holdout_invert": env["holdout"]}, env["out"], seeds=[0], resamples=200)
+    assert default_only.count("| held-out set, invert crossovers ") == 1 and rule.label not in default_only
+    record = json.loads(record_path(env["full"], 0).read_text())
+    with pytest.raises(ConfigError, match="invert crossovers: scored with the default decoding only, not with rule"):
+        results_folder(env["full"], record, env["out"], rule, "holdout_invert")
 
 
 def test_an_attribute_keeps_the_columns_of_the_sequences_with_or_without_its_flag(study_runs: dict) -> None:
@@ -198,7 +204,9 @@ def test_a_folder_that_does_not_give_its_records_score_or_a_missing_seed_is_refu
     (["--variant", "cmrtrack_sf6"], "--variant: 'cmrtrack_sf6' not in study 'main'"),
     (["--variant", "cmrtrack", "--seeds", "0,x"], "--seeds: expected comma-separated integers"),
     (["--variant", "cmrtrack", "--level", "95"], "--level in (0, 1)"),
-    (["--variant", "cmrtrack", "--attribute", "XX"], "--attribute: 'XX' must be FLAG or FLAG=0/1")])
+    (["--variant", "cmrtrack", "--attribute", "XX"], "--attribute: 'XX' must be FLAG or FLAG=0/1"),
+    (["--variant", "cmrtrack", "--holdout_invert", "no_such_folder"],
+     "no synth_config.json, so not a benchmark with 'invert' crossovers")])
 def test_the_command_refuses_bad_options_with_one_line(options: list[str], message: str) -> None:
     done = subprocess.run([sys.executable, str(REPO_ROOT / "tracking" / "study_bootstrap.py"), "--study", "main",
                            *options], capture_output=True, text=True, cwd=REPO_ROOT, timeout=120)

@@ -132,7 +132,7 @@ def test_the_simulation_follows_the_crossover_model_of_the_config(tmp_path: Path
     assert not np.array_equal(contrast, fade.target.contrast)
     config = json.loads((root / "synth_config.json").read_text())
     (root / "synth_config.json").write_text(json.dumps({**config, "crossover": "melt"}))
-    with pytest.raises(DataError, match="synth_config.json: unknown crossover model 'melt'"):
+    with pytest.raises(DataError, match="synth_config.json: crossover model must be one of fade, invert, got 'melt'"):
         simulate_benchmark_sequence(root, "synth_test_0002")
 
 
@@ -165,6 +165,8 @@ def test_a_rows_counts_sum_over_its_recorded_runs(synth_root: Path, tmp_path: Pa
 @pytest.mark.parametrize("options, message", [
     (["--variants", "ostrack_sf6,cmrtrack"], "--variants: cmrtrack not in study 'search_factor'"),
     (["--variants", "ostrack_sf6", "--split", "holdout"], "--split holdout: needs --holdout DIR"),
+    (["--variants", "ostrack_sf6", "--split", "holdout_invert", "--holdout", "no_such_folder"],
+     "no synth_config.json, so not a benchmark with 'invert' crossovers"),
     (["--variants", "ostrack_sf6", "--still_px", "30"], "0 <= --still_px < --fast_px")])
 def test_the_command_refuses_bad_options_with_one_line(options: list[str], message: str) -> None:
     done = subprocess.run([sys.executable, str(REPO_ROOT / "tracking" / "failure_analysis.py"), "--study",

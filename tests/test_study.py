@@ -13,9 +13,9 @@ import pytest
 from conftest import write_tiny_dataset
 from lib.registry import REPO_ROOT, get_script
 from lib.study import reproduce
+from lib.study.pipeline import ensure_benchmark
 from lib.study.reproduce import (DECODING_RULES, Budget, execute_run, record_path, rules_table, run_study,
                                   score_holdout, score_rule, seed_agreement, study_table)
-from lib.study.pipeline import ensure_benchmark
 from lib.study.studies import STUDIES, get_study
 from lib.synthetic import FrameRange, generate_dataset
 from lib.utils.errors import ConfigError
@@ -85,7 +85,7 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
     assert cells["held-out AUC, invert crossovers"] == f"{both['holdout_invert']['auc']:.1f}"
     assert cells["held-out AUC"] == f"{both['holdout']['auc']:.1f}" and cells["its ΔAUC"] == "-"
     run_study("main", [0], TINY, data, study_env / "out")  # rewrites the tables from the records
-    assert "Invert crossovers: the same on `holdout_invert` (3 sequences)" in \
+    assert "Invert crossovers: the chosen checkpoint tracked once on `holdout_invert` (3 sequences)" in \
         (study_env / "results" / "main__2x32v1.md").read_text()
     path.write_text(json.dumps(scored))
     mtime = path.stat().st_mtime_ns
@@ -104,6 +104,10 @@ def test_a_held_out_set_of_the_other_crossover_model_is_refused(tmp_path: Path) 
     ensure_benchmark(root, {"test": 1}, "3", seed=1)
     with pytest.raises(ConfigError, match="synth_config.json: the benchmark at .* has 'fade' crossovers, this "
                                           "option needs 'invert'"):
+        ensure_benchmark(root, {"test": 1}, "3", seed=1, crossover="invert")
+    (root / "synth_config.json").unlink()
+    ensure_benchmark(root, {"test": 1}, "3", seed=1)  # a folder without a config passes for the default model
+    with pytest.raises(ConfigError, match="no synth_config.json, so not a benchmark with 'invert' crossovers"):
         ensure_benchmark(root, {"test": 1}, "3", seed=1, crossover="invert")
 
 

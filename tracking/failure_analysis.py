@@ -2,7 +2,8 @@
 
     python tracking/failure_analysis.py --study search_factor --variants ostrack_sf6,cmrtrack_fbn_cg_sf6 \
         [--epochs 24 --eval_every 2] [--rules default] [--seeds 0,1,2] [--split test|holdout|holdout_invert] \
-        [--data data/synth_ir] [--holdout data/synth_ir_holdout] [--iou 0.5] [--min_run 5] [--still_px 1.0] \
+        [--data data/synth_ir] [--holdout data/synth_ir_holdout | data/synth_ir_holdout_invert] [--iou 0.5] \
+        [--min_run 5] [--still_px 1.0] \
         [--fast_px 20] [--write FILE]
 
 Reads the result files of each row's runs (under ``--out``, where ``tracking/reproduce.py`` tracked them; a fresh
@@ -19,7 +20,8 @@ import _init_paths  # noqa: F401
 from lib.registry import REPO_ROOT
 from lib.study.cli import add_budget_arguments, add_rules_argument, budget_from_args
 from lib.study.failures import benchmark_conditions, row_condition_counts
-from lib.study.reproduce import parse_rules, parse_seeds
+from lib.study.pipeline import check_crossover_model
+from lib.study.reproduce import SPLIT_CROSSOVER, parse_rules, parse_seeds
 from lib.study.studies import STUDIES, get_study
 from lib.test.analysis.failures import FAST_PX, conditions_table
 from lib.train.admin.environment import env_settings
@@ -61,6 +63,7 @@ def main() -> int:
     if args.split != "test" and not args.holdout:
         raise ConfigError(f"--split {args.split}: needs --holdout DIR (the folder of that benchmark)")
     root = Path(args.holdout if args.split != "test" else args.data or env_settings().synth_ir_dir).resolve()
+    check_crossover_model(root, SPLIT_CROSSOVER[args.split])
     conditions = benchmark_conditions(root)
     budget, seeds, out_root = budget_from_args(args), parse_seeds(args.seeds), Path(args.out).resolve()
     options = {"iou_threshold": args.iou, "min_run": args.min_run, "still_px": args.still_px,

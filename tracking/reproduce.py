@@ -25,7 +25,8 @@ import _init_paths  # noqa: F401
 from lib.registry import REPO_ROOT
 from lib.study.pipeline import BENCHMARK_FRAMES, BENCHMARK_SPLITS, ensure_benchmark
 from lib.study.cli import add_budget_arguments, budget_from_args
-from lib.study.reproduce import DECODING_RULES, parse_rules, parse_seeds, run_study, write_tables
+from lib.study.reproduce import (DECODING_RULES, SPLIT_CROSSOVER, parse_rules, parse_seeds, run_study,
+                                 write_tables)
 from lib.study.studies import STUDIES
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
@@ -80,7 +81,8 @@ def main() -> int:
         ensure_benchmark(large_val, LARGE_VAL_SPLITS, BENCHMARK_FRAMES, seed=LARGE_VAL_SEED)
     holdout_invert = Path(args.holdout_invert).resolve() if args.holdout_invert else None
     if holdout_invert is not None:
-        ensure_benchmark(holdout_invert, HOLDOUT_SPLITS, BENCHMARK_FRAMES, seed=HOLDOUT_SEED, crossover="invert")
+        ensure_benchmark(holdout_invert, HOLDOUT_SPLITS, BENCHMARK_FRAMES, seed=HOLDOUT_SEED,
+                         crossover=SPLIT_CROSSOVER["holdout_invert"])
     logging.getLogger("lib.study").info("study %s, seeds %s", args.study, seeds)
     tables = run_study(args.study, seeds, budget, data, Path(args.out).resolve(), args.threads,
                        [v for v in args.variants.split(",") if v.strip()], holdout,

@@ -2,7 +2,8 @@
 
     python tracking/study_bootstrap.py --study search_factor --variant cmrtrack_sf6 [--reference ostrack_sf6]
         [--epochs 24 --eval_every 2] [--rules default,large_val,last_epoch] [--seeds 0,1,2]
-        [--holdout data/synth_ir_holdout] [--resamples 10000] [--level 0.95] [--threshold 5] [--attribute TC|TC=0]
+        [--holdout data/synth_ir_holdout] [--holdout_invert data/synth_ir_holdout_invert] [--resamples 10000]
+        [--level 0.95] [--threshold 5] [--attribute TC|TC=0]
 
 Reads the result files of the study's runs (under ``--out``, where ``tracking/reproduce.py`` tracked them; a fresh
 clone does not have them), checks that they give the scores of the runs' records, and prints, per decoding rule
@@ -17,7 +18,8 @@ import _init_paths  # noqa: F401
 from lib.registry import REPO_ROOT
 from lib.study.bootstrap import bootstrap_table, parse_attribute
 from lib.study.cli import add_budget_arguments, add_rules_argument, budget_from_args
-from lib.study.reproduce import parse_rules, parse_seeds, reference_variant
+from lib.study.pipeline import check_crossover_model
+from lib.study.reproduce import SPLIT_CROSSOVER, parse_rules, parse_seeds, reference_variant
 from lib.study.studies import STUDIES, get_study
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
@@ -63,6 +65,8 @@ def main() -> int:
         roots["holdout"] = Path(args.holdout).resolve()
     if args.holdout_invert:
         roots["holdout_invert"] = Path(args.holdout_invert).resolve()
+    for split, root in roots.items():
+        check_crossover_model(root, SPLIT_CROSSOVER[split])
     budget = budget_from_args(args)
     print(bootstrap_table(variants[args.variant], variants[reference_name], budget, rules, roots,
                           Path(args.out).resolve(), seeds, args.resamples, args.level, args.threshold, attribute))

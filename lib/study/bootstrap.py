@@ -15,16 +15,14 @@ from typing import Sequence
 import numpy as np
 
 from lib.study.pipeline import load_split
-from lib.study.reproduce import (Budget, DecodingRule, ScoredSplit, load_records, record_path, results_folder,
-                                 rule_aucs)
+from lib.study.reproduce import (SPLIT_NAMES, Budget, DecodingRule, ScoredSplit, load_records, record_path,
+                                 results_folder, rule_aucs)
 from lib.study.studies import Variant
 from lib.test.analysis.bootstrap import check_bootstrap_options, paired_bootstrap
 from lib.test.analysis.report import evaluate_trackers, markdown_table
 from lib.utils.antiuav_io import ATTRIBUTES
 from lib.utils.errors import ConfigError, DataError
 
-SPLIT_LABELS = {"test": "test split", "holdout": "held-out set",
-                "holdout_invert": "held-out set, invert crossovers"}
 DEFAULT_LABEL = "checkpoint chosen on the study's val split, default decoding"
 _TOLERANCE = 1e-6
 
@@ -49,7 +47,7 @@ def _attribute_mask(sequences: list, attribute: tuple[str, bool], split: str) ->
     mask = np.array([seq.attributes[name] == wanted for seq in sequences])
     if not mask.any():
         which = "has" if wanted else "lacks"
-        raise ConfigError(f"--attribute: no sequence of the {SPLIT_LABELS[split]} {which} {name}")
+        raise ConfigError(f"--attribute: no sequence of the {SPLIT_NAMES[split]} {which} {name}")
     return mask
 
 
@@ -114,9 +112,10 @@ def bootstrap_table(variant: Variant, reference: Variant, budget: Budget, rules:
                     roots: dict[str, Path], out_root: Path, seeds: Sequence[int] = (), resamples: int = 10000,
                     level: float = 0.95, threshold: float = 5.0, attribute: tuple[str, bool] | None = None) -> str:
     """A title line and a markdown table: for each decoding rule (``None``: the study's default) and split of
-    ``roots`` (``test`` and/or ``holdout`` -> benchmark folder), the paired ΔAUC of ``variant`` over
-    ``reference``, its bootstrap intervals and the share of sequence resamples at or above ``threshold`` points;
-    ``attribute`` restricts the sequences as in :func:`paired_differences`.
+    ``roots`` (a split of :data:`SPLIT_NAMES` -> benchmark folder; ``holdout_invert`` is scored with the default
+    decoding only, so the other rules leave it out), the paired ΔAUC of ``variant`` over ``reference``, its
+    bootstrap intervals and the share of sequence resamples at or above ``threshold`` points; ``attribute``
+    restricts the sequences as in :func:`paired_differences`.
 
     Raises:
         ConfigError: nothing to do (no rule or no split), and as :func:`paired_differences`.
@@ -128,10 +127,12 @@ def bootstrap_table(variant: Variant, reference: Variant, budget: Budget, rules:
     rows = []
     for rule in rules:
         for split, root in roots.items():
+            if split == "holdout_invert" and rule is not None:
+                continue
             used, own, base = paired_sequence_aucs(variant, reference, budget, split, rule, out_root, root, seeds,
                                                    attribute)
             result = paired_bootstrap(own - base, resamples, level, thresholds=(threshold,))
-            rows.append([DEFAULT_LABEL if rule is None else rule.label, SPLIT_LABELS[split],
+            rows.append([DEFAULT_LABEL if rule is None else rule.label, SPLIT_NAMES[split],
                          ",".join(map(str, used)), str(result.num_sequences), f"{base.mean():.1f}",
                          f"{own.mean():.1f}", f"{result.mean:+.1f}",
                          _interval(result.sequences), _interval(result.seeds_and_sequences),

@@ -56,10 +56,13 @@ def benchmark_complete(root: Path, splits: dict[str, int]) -> bool:
     return all(len(list((root / split).glob(f"*/{LABEL_FILE}"))) >= count for split, count in splits.items())
 
 
-def _check_crossover_model(root: Path, crossover: str) -> None:
-    """ConfigError when the ``synth_config.json`` under ``root`` (if there is one) records another crossover model
-    than ``crossover``: a held-out set given for the other one."""
+def check_crossover_model(root: Path, crossover: str) -> None:
+    """ConfigError when the benchmark at ``root`` was not generated with the crossover model ``crossover``: its
+    ``synth_config.json`` records another one, or it has none (a folder not written by the generator, accepted
+    for the default model only)."""
     if not (root / CONFIG_FILE).is_file():
+        if crossover != DEFAULT_CROSSOVER:
+            raise ConfigError(f"{root}: no {CONFIG_FILE}, so not a benchmark with {crossover!r} crossovers")
         return
     found = read_config(root).crossover
     if found != crossover:
@@ -72,7 +75,7 @@ def ensure_benchmark(root: Path, splits: dict[str, int], frames: str, seed: int,
     """Generate the synthetic benchmark at ``root`` with ``tracking/make_synthetic.py`` (crossover model
     ``crossover``) unless it is complete (the generator itself resumes an interrupted generation)."""
     if benchmark_complete(root, splits):
-        _check_crossover_model(root, crossover)
+        check_crossover_model(root, crossover)
         LOGGER.info("synthetic benchmark found at %s", root)
         return
     spec = ",".join(f"{split}={count}" for split, count in splits.items())

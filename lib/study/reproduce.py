@@ -33,6 +33,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from lib.registry import REPO_ROOT  # noqa: E402
 from lib.study.pipeline import Run, load_split, track, train  # noqa: E402
 from lib.study.studies import STUDIES, Variant, get_study  # noqa: E402
+from lib.synthetic.target import DEFAULT_CROSSOVER  # noqa: E402
 from lib.test.analysis.plots import save_figure  # noqa: E402
 from lib.test.analysis.report import evaluate_trackers, markdown_table  # noqa: E402
 from lib.test.analysis.results_io import tracker_dir  # noqa: E402
@@ -46,12 +47,14 @@ METRICS = ("auc", "p", "p_norm", "sa")
 HOLDOUT_RUN_ID = 60  # results of the held-out set go to <config>_060/ beside the val passes' <config>_<epoch>/
 LARGE_VAL_RUN_ID = 1000  # the larger val benchmark's pass of epoch e goes to <config>_<1000 + e>/
 LAST_EPOCH_RUN_ID = 74
+HOLDOUT_INVERT_RUN_ID = 82  # the held-out sequences with invert crossovers go to <config>_082/
 # Held-out benchmarks that the chosen checkpoint of a run is tracked on once (``split`` -> results folder run id).
-HOLDOUT_RUN_IDS = {"holdout": HOLDOUT_RUN_ID, "holdout_invert": 82}
+HOLDOUT_RUN_IDS = {"holdout": HOLDOUT_RUN_ID, "holdout_invert": HOLDOUT_INVERT_RUN_ID}
 HoldoutSplit = Literal["holdout", "holdout_invert"]
-HOLDOUT_LABELS = {"holdout": "the held-out set", "holdout_invert": "the held-out set with invert crossovers"}
-# The splits whose result folders :func:`results_folder` finds.
+# The splits whose result folders :func:`results_folder` finds, their names and their benchmarks' crossover models.
 ScoredSplit = Literal["test", "holdout", "holdout_invert"]
+SPLIT_NAMES = {"test": "test split", "holdout": "held-out set", "holdout_invert": "held-out set, invert crossovers"}
+SPLIT_CROSSOVER = {"test": DEFAULT_CROSSOVER, "holdout": DEFAULT_CROSSOVER, "holdout_invert": "invert"}
 
 
 @dataclass(frozen=True)
@@ -232,7 +235,7 @@ def score_holdout(variant: Variant, seed: int, budget: Budget, holdout_root: Pat
     if split in record:
         return record
     run = _run(variant, seed, budget, out_root)
-    _require_checkpoint(run, record["chosen_epoch"], path, HOLDOUT_LABELS[split])
+    _require_checkpoint(run, record["chosen_epoch"], path, f"the {SPLIT_NAMES[split]}")
     started = time.perf_counter()
     scores = _split_scores(run, "synth_ir_test", holdout_root, record["chosen_epoch"], HOLDOUT_RUN_IDS[split],
                            threads)
@@ -273,8 +276,10 @@ def results_folder(variant: Variant, record: dict[str, Any], out_root: Path, rul
     (``rule`` None) or with ``rule``; the run's folders are under ``out_root`` as :func:`run_study` made them.
 
     Raises:
-        ConfigError: ``record`` has no ``split`` scores for ``rule``.
+        ConfigError: ``record`` has no ``split`` scores for ``rule`` (``holdout_invert`` has none for any rule).
     """
+    if split == "holdout_invert" and rule is not None:
+        raise ConfigError(f"{SPLIT_NAMES[split]}: scored with the default decoding only, not with rule {rule.name!r}")
     scored = record if rule is None else record.get("rules", {}).get(rule.name, {})
     if split not in scored:
         name = "the default decoding" if rule is None else f"rule {rule.name!r}"
@@ -566,15 +571,15 @@ def _described_sets(records: list[dict[str, Any]], split: str) -> str:
 
 
 def _holdout_note(records: list[dict[str, Any]]) -> str:
-    described = _described_sets(records, "holdout")
-    if not described:
-        return "No run was scored on a held-out set (`--holdout`)."
-    note = f"Held-out: the chosen checkpoint tracked once on the test split of {described}; nothing chosen on it."
-    inverted = _described_sets(records, "holdout_invert")
+    described, inverted = _described_sets(records, "holdout"), _described_sets(records, "holdout_invert")
+    notes = [] if described or inverted else ["No run was scored on a held-out set (`--holdout`)."]
+    if described:
+        notes.append(f"Held-out: the chosen checkpoint tracked once on the test split of {described}; nothing "
+                     "chosen on it.")
     if inverted:
-        note += (f" Invert crossovers: the same on {inverted}, the held-out sequences with every crossover inverted "
-                 "(`make_synthetic.py --crossover invert`, docs/synthetic.md).")
-    return note
+        notes.append(f"Invert crossovers: the chosen checkpoint tracked once on {inverted}, the held-out sequences "
+                     "with every crossover inverted (`make_synthetic.py --crossover invert`, docs/synthetic.md).")
+    return " ".join(notes)
 
 
 def write_tables(study: str, budget: Budget = Budget()) -> Path:

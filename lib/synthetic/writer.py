@@ -112,16 +112,17 @@ def write_sequence(split_dir: Path, sim: Simulation, seed: int, split: str, inde
     temp.rename(final)
 
 
-def check_crossover(model: str, where: str) -> str:
-    """``model`` if it names a crossover model of :data:`CROSSOVER_TROUGHS`, else CmrError naming ``where``."""
+def check_crossover(model: str, where: str, error: type[CmrError] = CmrError) -> str:
+    """``model`` if it names a crossover model of :data:`CROSSOVER_TROUGHS`, else ``error`` naming ``where``."""
     if model not in CROSSOVER_TROUGHS:
-        raise CmrError(f"{where}: crossover model must be one of {', '.join(CROSSOVER_TROUGHS)}, got {model!r}")
+        raise error(f"{where}: crossover model must be one of {', '.join(CROSSOVER_TROUGHS)}, got {model!r}")
     return model
 
 
 @dataclass(frozen=True)
 class BenchmarkConfig:
-    """What ``<out>/synth_config.json`` records: the generator seed, frame range and crossover model."""
+    """The generator seed, frame range and crossover model that ``<out>/synth_config.json`` records (beside the
+    generator version)."""
 
     seed: int
     frames: FrameRange
@@ -137,11 +138,9 @@ def read_config(root: Path) -> BenchmarkConfig:
         seed, (lo, hi) = int(config["seed"]), config["frames"]
         crossover = config.get("crossover", DEFAULT_CROSSOVER)
         frames = FrameRange(int(lo), int(hi))
-    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as err:
+    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as err:
         raise DataError(f"{path}: not a synthetic benchmark config ({err})") from err
-    if crossover not in CROSSOVER_TROUGHS:
-        raise DataError(f"{path}: unknown crossover model {crossover!r} (one of {', '.join(CROSSOVER_TROUGHS)})")
-    return BenchmarkConfig(seed, frames, crossover)
+    return BenchmarkConfig(seed, frames, check_crossover(crossover, str(path), DataError))
 
 
 def _check_config(out: Path, seed: int, frames: FrameRange, crossover: str) -> None:
