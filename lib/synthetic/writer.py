@@ -5,10 +5,9 @@
 :func:`lib.utils.antiuav_io.list_sequences`), its attribute file is written atomically, and the folder is renamed
 into place last: a sequence folder that exists is complete. On a rerun, complete sequences are kept and anything
 else is regenerated; every sequence depends only on (seed, split, index, frames, crossover model), so the result
-is byte-identical.
-Temporary folders left by an interrupted run are removed. ``<out>/synth_config.json`` records the arguments (the
-crossover model only when it is not the default ``fade``); a rerun with another seed, frame range or crossover
-model is refused.
+is byte-identical. Temporary folders left by an interrupted run are removed. ``<out>/synth_config.json`` records
+the arguments (the crossover model only when it is not the default ``fade``); a rerun with another seed, frame
+range or crossover model is refused.
 """
 from __future__ import annotations
 
