@@ -55,6 +55,8 @@ HoldoutSplit = Literal["holdout", "holdout_invert"]
 ScoredSplit = Literal["test", "holdout", "holdout_invert"]
 SPLIT_NAMES = {"test": "test split", "holdout": "held-out set", "holdout_invert": "held-out set, invert crossovers"}
 SPLIT_CROSSOVER = {"test": DEFAULT_CROSSOVER, "holdout": DEFAULT_CROSSOVER, "holdout_invert": "invert"}
+HOLDOUT_COLUMNS = {"holdout": ("held-out AUC", "held-out ΔAUC"),
+                   "holdout_invert": ("held-out AUC, invert crossovers", "its ΔAUC")}  # study table headers
 
 
 @dataclass(frozen=True)
@@ -465,10 +467,8 @@ def study_table(study: str, budget: Budget = Budget()) -> str:
         cells.append(",".join(str(r["chosen_epoch"]) for r in records) or "-")
         cells.append(" / ".join(f"{v:.1f}" for v in variant.paper) if variant.paper else "-")
         rows.append(cells)
-    columns = {"holdout": ["held-out AUC", "held-out ΔAUC"],
-               "holdout_invert": ["held-out AUC, invert crossovers", "its ΔAUC"]}
     header = ["variant", "AUC", "P", "P_norm", "SA", f"ΔAUC vs {reference.label} (same seeds)",
-              *[name for split in held_out for name in columns[split]], "seeds", "epochs",
+              *[name for split in held_out for name in HOLDOUT_COLUMNS[split]], "seeds", "epochs",
               "paper AUC / P / P_norm / SA"]
     return markdown_table(header, rows)
 
