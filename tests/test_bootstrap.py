@@ -13,7 +13,8 @@ import pytest
 from conftest import write_fake_results, write_tiny_dataset
 from lib.registry import REPO_ROOT
 from lib.study import reproduce
-from lib.study.bootstrap import bootstrap_table, paired_differences, paired_sequence_aucs, parse_attribute
+from lib.study.bootstrap import (best_of_two, bootstrap_table, oracle_table, paired_differences, paired_sequence_aucs,
+                                 parse_attribute)
 from lib.study.reproduce import DECODING_RULES, Budget, record_path, results_folder
 from lib.study.studies import get_study
 from lib.test.analysis.bootstrap import paired_bootstrap
@@ -166,6 +167,33 @@ def test_an_attribute_keeps_the_columns_of_the_sequences_with_or_without_its_fla
             parse_attribute(bad)
 
 
+def test_the_best_of_two_runs_keeps_the_better_run_of_each_sequence_paired_by_seed_or_shifted() -> None:
+    first, second = np.array([[1.0, 5.0], [3.0, 0.0]]), np.array([[2.0, 2.0], [4.0, 4.0]])
+    assert best_of_two(first, second, 0) == pytest.approx((2 + 5 + 4 + 4) / 4)
+    assert best_of_two(first, second, 1) == pytest.approx((4 + 5 + 3 + 2) / 4)  # seed 0 with seed 1, 1 with 0
+    assert best_of_two(first, first, 1) == pytest.approx((3 + 5 + 3 + 5) / 4)
+
+
+def test_the_oracle_table_compares_the_pair_with_two_seeds_of_each_row(study_runs: dict) -> None:
+    env = study_runs  # OSTrack exact for both seeds, CMRTrack 2 and 4 px off
+    args = (env["full"], env["baseline"], Budget())
+    table = oracle_table(*args, [None], {"test": env["root"], "holdout": env["holdout"]}, env["out"])
+    for split, root, name in (("test", env["root"], "test split  "), ("holdout", env["holdout"], "held-out set")):
+        _, own, base = paired_sequence_aucs(*args, split, None, env["out"], root)
+        row = next(line for line in table.splitlines() if f"| {name}" in line)
+        cells = [cell.strip() for cell in row.strip("|").split("|")]
+        assert cells[2:] == ["0,1", str(own.shape[1]), f"{base.mean():.1f}", f"{own.mean():.1f}",
+                             f"{best_of_two(own, base, 0):.1f}", f"{best_of_two(base, base, 1):.1f}",
+                             f"{best_of_two(own, own, 1):.1f}"]
+        assert best_of_two(own, base, 0) == pytest.approx(base.mean())  # the exact boxes win every sequence
+        assert best_of_two(own, own, 1) > own.mean()
+    assert "best of two seeds of ostrack" in table and table.startswith("Best of two runs per sequence: ")
+    with pytest.raises(ConfigError, match="--oracle: cmrtrack and ostrack have runs of 1 common seed"):
+        oracle_table(*args, [None], {"test": env["root"]}, env["out"], seeds=[0])
+    with pytest.raises(ConfigError, match="nothing to compare"):
+        oracle_table(*args, [None], {}, env["out"])
+
+
 def test_a_folder_that_does_not_give_its_records_score_or_a_missing_seed_is_refused(study_runs: dict) -> None:
     env = study_runs
     args = (env["full"], env["baseline"], Budget(), "test")
@@ -182,7 +210,7 @@ def test_a_folder_that_does_not_give_its_records_score_or_a_missing_seed_is_refu
         paired_differences(env["full"], env["full"], Budget(), "test", None, env["out"], env["root"])
     with pytest.raises(ConfigError, match="no seed with records of both"):
         paired_differences(get_study("ablation")[1], env["baseline"], Budget(), "test", None, env["out"], env["root"])
-    with pytest.raises(ConfigError, match="nothing to bootstrap"):
+    with pytest.raises(ConfigError, match="nothing to compare"):
         bootstrap_table(env["full"], env["baseline"], Budget(), [], {"test": env["root"]}, env["out"])
     with pytest.raises(ValueError, match="resamples >= 1"):
         bootstrap_table(env["full"], env["baseline"], Budget(), [None], {"test": env["root"]}, env["out"],

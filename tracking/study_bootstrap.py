@@ -3,12 +3,14 @@
     python tracking/study_bootstrap.py --study search_factor --variant cmrtrack_sf6 [--reference ostrack_sf6]
         [--epochs 24 --eval_every 2] [--rules default,large_val,last_epoch] [--seeds 0,1,2]
         [--holdout data/synth_ir_holdout] [--holdout_invert data/synth_ir_holdout_invert] [--resamples 10000]
-        [--level 0.95] [--threshold 5] [--attribute TC|TC=0]
+        [--level 0.95] [--threshold 5] [--attribute TC|TC=0] [--oracle]
 
 Reads the result files of the study's runs (under ``--out``, where ``tracking/reproduce.py`` tracked them; a fresh
 clone does not have them), checks that they give the scores of the runs' records, and prints, per decoding rule
 and split, the paired ΔAUC with bootstrap intervals (lib/study/bootstrap.py) and the share of sequence
-resamples at or above ``--threshold`` points (the issue's bar is +5).
+resamples at or above ``--threshold`` points (the issue's bar is +5). With ``--oracle`` it prints instead the
+best of the two rows per sequence against the best of two seeds of each row (``oracle_table``): whether the two
+rows lose different sequences or only as two seeds of one row do.
 """
 import argparse
 from pathlib import Path
@@ -16,7 +18,7 @@ from pathlib import Path
 import _init_paths  # noqa: F401
 
 from lib.registry import REPO_ROOT
-from lib.study.bootstrap import bootstrap_table, parse_attribute
+from lib.study.bootstrap import bootstrap_table, oracle_table, parse_attribute
 from lib.study.cli import add_budget_arguments, add_rules_argument, budget_from_args
 from lib.study.pipeline import check_crossover_model
 from lib.study.reproduce import SPLIT_CROSSOVER, parse_rules, parse_seeds, reference_variant
@@ -45,6 +47,9 @@ def parse_args() -> argparse.Namespace:
                         help="only the sequences with this flag (TC) or without it (TC=0); default: all")
     parser.add_argument("--threshold", type=float, default=5.0,
                         help="report the share of sequence resamples >= this ΔAUC")
+    parser.add_argument("--oracle", action="store_true",
+                        help="print the best of the two rows per sequence against the best of two seeds of each row "
+                             "instead of the bootstrap (needs two seeds)")
     return parser.parse_args()
 
 
@@ -68,8 +73,11 @@ def main() -> int:
     for split, root in roots.items():
         check_crossover_model(root, SPLIT_CROSSOVER[split])
     budget = budget_from_args(args)
-    print(bootstrap_table(variants[args.variant], variants[reference_name], budget, rules, roots,
-                          Path(args.out).resolve(), seeds, args.resamples, args.level, args.threshold, attribute))
+    pair = (variants[args.variant], variants[reference_name], budget, rules, roots, Path(args.out).resolve(), seeds)
+    if args.oracle:
+        print(oracle_table(*pair, attribute=attribute))
+    else:
+        print(bootstrap_table(*pair, args.resamples, args.level, args.threshold, attribute))
     return 0
 
 

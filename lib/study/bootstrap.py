@@ -10,7 +10,7 @@ the record's, so the intervals are those of the runs the tables report.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Iterator, Sequence
 
 import numpy as np
 
@@ -108,41 +108,90 @@ def _interval(bounds: tuple[float, float] | None) -> str:
     return "- (one seed)" if bounds is None else f"{bounds[0]:+.1f} to {bounds[1]:+.1f}"
 
 
+def _scored_splits(rules: Sequence[DecodingRule | None],
+                   roots: dict[str, Path]) -> Iterator[tuple[DecodingRule | None, ScoredSplit, Path]]:
+    """``(rule, split, benchmark folder)`` for each rule and split of ``roots``, rule by rule; ``holdout_invert``
+    only with the default decoding (``None``), the one it is scored with.
+
+    Raises:
+        ConfigError: no rule or no split.
+    """
+    if not rules or not roots:
+        raise ConfigError("nothing to compare: give at least one rule and one split")
+    for rule in rules:
+        for split, root in roots.items():
+            if split != "holdout_invert" or rule is None:
+                yield rule, split, root
+
+
+def _attribute_note(attribute: tuple[str, bool] | None) -> str:
+    return "" if attribute is None else f", sequences {'with' if attribute[1] else 'without'} {attribute[0]}"
+
+
 def bootstrap_table(variant: Variant, reference: Variant, budget: Budget, rules: Sequence[DecodingRule | None],
                     roots: dict[str, Path], out_root: Path, seeds: Sequence[int] = (), resamples: int = 10000,
                     level: float = 0.95, threshold: float = 5.0, attribute: tuple[str, bool] | None = None) -> str:
     """A title line and a markdown table: for each decoding rule (``None``: the study's default) and split of
-    ``roots`` (a split of :data:`SPLIT_NAMES` -> benchmark folder; ``holdout_invert`` is scored with the default
-    decoding only, so the other rules leave it out), the paired ΔAUC of ``variant`` over ``reference``, its
-    bootstrap intervals and the share of sequence resamples at or above ``threshold`` points; ``attribute``
-    restricts the sequences as in :func:`paired_differences`.
+    ``roots`` (a split of :data:`SPLIT_NAMES` -> benchmark folder; see :func:`_scored_splits`), the paired ΔAUC
+    of ``variant`` over ``reference``, its bootstrap intervals and the share of sequence resamples at or above
+    ``threshold`` points; ``attribute`` restricts the sequences as in :func:`paired_differences`.
 
     Raises:
         ConfigError: nothing to do (no rule or no split), and as :func:`paired_differences`.
         ValueError: ``resamples`` < 1 or ``level`` outside (0, 1), before anything is read.
     """
     check_bootstrap_options(resamples, level)
-    if not rules or not roots:
-        raise ConfigError("nothing to bootstrap: give at least one rule and one split")
     rows = []
-    for rule in rules:
-        for split, root in roots.items():
-            if split == "holdout_invert" and rule is not None:
-                continue
-            used, own, base = paired_sequence_aucs(variant, reference, budget, split, rule, out_root, root, seeds,
-                                                   attribute)
-            result = paired_bootstrap(own - base, resamples, level, thresholds=(threshold,))
-            rows.append([DEFAULT_LABEL if rule is None else rule.label, SPLIT_NAMES[split],
-                         ",".join(map(str, used)), str(result.num_sequences), f"{base.mean():.1f}",
-                         f"{own.mean():.1f}", f"{result.mean:+.1f}",
-                         _interval(result.sequences), _interval(result.seeds_and_sequences),
-                         f"{100.0 * result.share_at_least[threshold]:.1f} %"])
+    for rule, split, root in _scored_splits(rules, roots):
+        used, own, base = paired_sequence_aucs(variant, reference, budget, split, rule, out_root, root, seeds,
+                                               attribute)
+        result = paired_bootstrap(own - base, resamples, level, thresholds=(threshold,))
+        rows.append([DEFAULT_LABEL if rule is None else rule.label, SPLIT_NAMES[split],
+                     ",".join(map(str, used)), str(result.num_sequences), f"{base.mean():.1f}",
+                     f"{own.mean():.1f}", f"{result.mean:+.1f}",
+                     _interval(result.sequences), _interval(result.seeds_and_sequences),
+                     f"{100.0 * result.share_at_least[threshold]:.1f} %"])
     percent = f"{100.0 * level:g} %"
     header = ["checkpoint and decoding", "split", "seeds", "sequences", f"AUC of {reference.name}",
               f"AUC of {variant.name}", "ΔAUC",
               f"{percent} interval, sequences resampled", f"{percent} interval, seeds and sequences resampled",
               f"sequence resamples >= {threshold:+g}"]
     title = f"ΔAUC = {variant.label} - {reference.label} (paired by seed), {resamples} resamples"
-    if attribute is not None:
-        title += f", sequences {'with' if attribute[1] else 'without'} {attribute[0]}"
-    return f"{title}\n\n{markdown_table(header, rows)}"
+    return f"{title}{_attribute_note(attribute)}\n\n{markdown_table(header, rows)}"
+
+
+def best_of_two(first: np.ndarray, second: np.ndarray, shift: int) -> float:
+    """The mean over rows ``r`` and sequences of ``max(first[r], second[(r + shift) % R])`` for (R, S) per-sequence
+    AUCs: the score of an oracle that keeps, sequence by sequence, the better of two runs. ``shift`` 0 pairs the
+    runs of the same seed, 1 each seed's run with the next seed's (the last with the first)."""
+    return float(np.maximum(first, np.roll(second, -shift, axis=0)).mean())
+
+
+def oracle_table(variant: Variant, reference: Variant, budget: Budget, rules: Sequence[DecodingRule | None],
+                 roots: dict[str, Path], out_root: Path, seeds: Sequence[int] = (),
+                 attribute: tuple[str, bool] | None = None) -> str:
+    """A title line and a markdown table: do ``variant`` and ``reference`` lose different sequences, or only as two
+    seeds of one row do? For each rule and split (as :func:`bootstrap_table`): both rows' AUC, the best of the two
+    rows per sequence (:func:`best_of_two` of the same seed's runs), and the same for two seeds of each row (each
+    seed with the next). A pair's best no higher than a row's two seeds' says that its per-sequence differences are
+    those that another seed gives.
+
+    Raises:
+        ConfigError: fewer than two common seeds, and as :func:`paired_sequence_aucs`.
+    """
+    rows = []
+    for rule, split, root in _scored_splits(rules, roots):
+        used, own, base = paired_sequence_aucs(variant, reference, budget, split, rule, out_root, root, seeds,
+                                               attribute)
+        if len(used) < 2:
+            raise ConfigError(f"--oracle: {variant.name} and {reference.name} have runs of {len(used)} common "
+                              "seed(s) with this budget; it needs two or more")
+        rows.append([DEFAULT_LABEL if rule is None else rule.label, SPLIT_NAMES[split], ",".join(map(str, used)),
+                     str(own.shape[1]), f"{base.mean():.1f}", f"{own.mean():.1f}",
+                     f"{best_of_two(own, base, 0):.1f}", f"{best_of_two(base, base, 1):.1f}",
+                     f"{best_of_two(own, own, 1):.1f}"])
+    header = ["checkpoint and decoding", "split", "seeds", "sequences", f"AUC of {reference.name}",
+              f"AUC of {variant.name}", "best of the two rows, same seed", f"best of two seeds of {reference.name}",
+              f"best of two seeds of {variant.name}"]
+    title = f"Best of two runs per sequence: {variant.label} and {reference.label}"
+    return f"{title}{_attribute_note(attribute)}\n\n{markdown_table(header, rows)}"
