@@ -173,8 +173,8 @@ def oracle_table(variant: Variant, reference: Variant, budget: Budget, rules: Se
     """A title line and a markdown table: do ``variant`` and ``reference`` lose different sequences, or only as two
     seeds of one row do? For each rule and split (as :func:`bootstrap_table`): both rows' AUC, the best of the two
     rows per sequence (:func:`best_of_two` of the same seed's runs), and the same for two seeds of each row (each
-    seed with the next). A pair's best no higher than a row's two seeds' says that its per-sequence differences are
-    those that another seed gives.
+    seed with the next). The pair's best above both rows' two-seed bests says that the rows lose different
+    sequences; between them, that their per-sequence differences are of the kind another seed gives.
 
     Raises:
         ConfigError: fewer than two common seeds, and as :func:`paired_sequence_aucs`.
