@@ -128,6 +128,19 @@ def _attribute_note(attribute: tuple[str, bool] | None) -> str:
     return "" if attribute is None else f", sequences {'with' if attribute[1] else 'without'} {attribute[0]}"
 
 
+def _pair_header(variant: Variant, reference: Variant) -> list[str]:
+    """The first columns of both tables: what was scored, and each row's mean AUC."""
+    return ["checkpoint and decoding", "split", "seeds", "sequences", f"AUC of {reference.name}",
+            f"AUC of {variant.name}"]
+
+
+def _pair_cells(rule: DecodingRule | None, split: ScoredSplit, used: Sequence[int], own: np.ndarray,
+                base: np.ndarray) -> list[str]:
+    """The cells under :func:`_pair_header` for (R, S) per-sequence AUCs ``own`` and ``base`` of seeds ``used``."""
+    return [DEFAULT_LABEL if rule is None else rule.label, SPLIT_NAMES[split], ",".join(map(str, used)),
+            str(own.shape[1]), f"{base.mean():.1f}", f"{own.mean():.1f}"]
+
+
 def bootstrap_table(variant: Variant, reference: Variant, budget: Budget, rules: Sequence[DecodingRule | None],
                     roots: dict[str, Path], out_root: Path, seeds: Sequence[int] = (), resamples: int = 10000,
                     level: float = 0.95, threshold: float = 5.0, attribute: tuple[str, bool] | None = None) -> str:
@@ -146,16 +159,13 @@ def bootstrap_table(variant: Variant, reference: Variant, budget: Budget, rules:
         used, own, base = paired_sequence_aucs(variant, reference, budget, split, rule, out_root, root, seeds,
                                                attribute)
         result = paired_bootstrap(own - base, resamples, level, thresholds=(threshold,))
-        rows.append([DEFAULT_LABEL if rule is None else rule.label, SPLIT_NAMES[split],
-                     ",".join(map(str, used)), str(result.num_sequences), f"{base.mean():.1f}",
-                     f"{own.mean():.1f}", f"{result.mean:+.1f}",
-                     _interval(result.sequences), _interval(result.seeds_and_sequences),
-                     f"{100.0 * result.share_at_least[threshold]:.1f} %"])
+        rows.append(_pair_cells(rule, split, used, own, base) + [
+            f"{result.mean:+.1f}", _interval(result.sequences), _interval(result.seeds_and_sequences),
+            f"{100.0 * result.share_at_least[threshold]:.1f} %"])
     percent = f"{100.0 * level:g} %"
-    header = ["checkpoint and decoding", "split", "seeds", "sequences", f"AUC of {reference.name}",
-              f"AUC of {variant.name}", "ΔAUC",
-              f"{percent} interval, sequences resampled", f"{percent} interval, seeds and sequences resampled",
-              f"sequence resamples >= {threshold:+g}"]
+    header = _pair_header(variant, reference) + [
+        "ΔAUC", f"{percent} interval, sequences resampled", f"{percent} interval, seeds and sequences resampled",
+        f"sequence resamples >= {threshold:+g}"]
     title = f"ΔAUC = {variant.label} - {reference.label} (paired by seed), {resamples} resamples"
     return f"{title}{_attribute_note(attribute)}\n\n{markdown_table(header, rows)}"
 
@@ -186,12 +196,10 @@ def oracle_table(variant: Variant, reference: Variant, budget: Budget, rules: Se
         if len(used) < 2:
             raise ConfigError(f"--oracle: {variant.name} and {reference.name} have runs of {len(used)} common "
                               "seed(s) with this budget; it needs two or more")
-        rows.append([DEFAULT_LABEL if rule is None else rule.label, SPLIT_NAMES[split], ",".join(map(str, used)),
-                     str(own.shape[1]), f"{base.mean():.1f}", f"{own.mean():.1f}",
-                     f"{best_of_two(own, base, 0):.1f}", f"{best_of_two(base, base, 1):.1f}",
-                     f"{best_of_two(own, own, 1):.1f}"])
-    header = ["checkpoint and decoding", "split", "seeds", "sequences", f"AUC of {reference.name}",
-              f"AUC of {variant.name}", "best of the two rows, same seed", f"best of two seeds of {reference.name}",
-              f"best of two seeds of {variant.name}"]
+        rows.append(_pair_cells(rule, split, used, own, base) + [
+            f"{best_of_two(own, base, 0):.1f}", f"{best_of_two(base, base, 1):.1f}", f"{best_of_two(own, own, 1):.1f}"])
+    header = _pair_header(variant, reference) + [
+        "best of the two rows, same seed", f"best of two seeds of {reference.name}",
+        f"best of two seeds of {variant.name}"]
     title = f"Best of two runs per sequence: {variant.label} and {reference.label}"
     return f"{title}{_attribute_note(attribute)}\n\n{markdown_table(header, rows)}"
