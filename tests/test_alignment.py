@@ -72,6 +72,15 @@ def test_cli_prints_the_statistics_of_a_checkpoint(tmp_path: Path) -> None:
     words = done.stdout.split()
     assert words[0::2] == ["at_target", "within_one", "s_f", "s_b", "samples"]
     assert 0.0 <= float(words[1]) <= float(words[3]) <= 1.0 and 0 < int(words[9]) <= 32
+    both = subprocess.run(command[:-1] + ["--reliability", "--cfg-options"] + options, cwd=REPO_ROOT, env=env,
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert both.returncode == 0, both.stderr[-2000:]
+    first, second = both.stdout.splitlines()
+    assert first == done.stdout.strip()  # the same val samples for both lines
+    words = second.split()
+    assert words[0::2] == ["r_mean", "r_std", "d_sm_mean", "d_sm_std", "corr_r_error", "corr_d_sm_error",
+                           "corr_d_peak_error", "samples"]
+    assert 0.0 < float(words[1]) < 1.0 and words[-1] == done.stdout.split()[-1]
     bad = subprocess.run(command + ["MODEL.CMR.MOTION_GRID=corner"], cwd=REPO_ROOT, env=env, capture_output=True,
                          text=True, timeout=300, check=False)
     assert bad.returncode != 0 and "MODEL.CMR.MOTION_GRID" in bad.stderr

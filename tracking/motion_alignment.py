@@ -1,12 +1,14 @@
 """Where a trained CMRTrack network's motion map peaks relative to the Gaussian target, on val batches.
 
     python tracking/motion_alignment.py cmrtrack vit_tiny_synth --checkpoint PATH [--cfg-options KEY=VALUE ...] \
-        [--batches 8] [--seed 0]
+        [--batches 8] [--seed 0] [--reliability]
 
 Prints the share of positive samples whose ``M_t`` peak is ``G``'s cell (``at_target``) or at most one cell away
 (``within_one``), and the mean weighted responses ``s_f`` / ``s_b``, on the config's ``DATA.VAL`` samples (not
 augmented; the same samples for every checkpoint with the same seed). ``--cfg-options`` must repeat the run's
-settings (e.g. ``MODEL.CMR.MOTION_GRID=patch`` for a run recorded with it).
+settings (e.g. ``MODEL.CMR.MOTION_GRID=patch`` for a run recorded with it). ``--reliability`` adds a second line:
+the spread of ``r_t`` and ``d_sm`` and their correlations with the distance from ``M_t``'s peak to ``G``'s
+(lib/test/analysis/reliability.py).
 """
 import argparse
 import itertools
@@ -16,6 +18,7 @@ import _init_paths  # noqa: F401
 from lib.models.load_pretrained import load_pretrained
 from lib.registry import get_script
 from lib.test.analysis.alignment import measure_alignment
+from lib.test.analysis.reliability import measure_reliability
 from lib.train.base_functions import build_dataloaders
 from lib.utils.errors import ConfigError, run_cli
 
@@ -28,6 +31,7 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--cfg-options", nargs="+", default=None, metavar="KEY=VALUE")
     parser.add_argument("--batches", type=int, default=8, help="val batches of TRAIN.BATCH_SIZE samples")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--reliability", action="store_true", help="also what r_t and d_sm respond to")
     return parser.parse_args()
 
 
@@ -42,9 +46,13 @@ def main() -> int:
         raise ConfigError(f"{args.script}: its network has no motion map (use cmrtrack)")
     load_pretrained(network, args.checkpoint, strict=True)
     _, val_loader = build_dataloaders(cfg, args.seed)
-    result = measure_alignment(network, itertools.islice(val_loader, args.batches))
-    print(" ".join(f"{key} {value:.3f}" if key != "samples" else f"samples {value:.0f}"
-                   for key, value in result.items()))
+    batches = list(itertools.islice(val_loader, args.batches))
+    lines = [measure_alignment(network, batches)]
+    if args.reliability:
+        lines.append(measure_reliability(network, batches))
+    for result in lines:
+        print(" ".join(f"samples {value:.0f}" if key == "samples" else f"{key} {value:.3f}"
+                       for key, value in result.items()))
     return 0
 
 

@@ -6,7 +6,7 @@ mode (BatchNorm running statistics, as in tracking).
 """
 from __future__ import annotations
 
-from typing import Iterable
+from typing import Iterable, Iterator
 
 import torch
 from torch import nn
@@ -32,26 +32,36 @@ def alignment_stats(motion: torch.Tensor, heatmap: torch.Tensor) -> dict[str, to
 
 
 @torch.no_grad()
-def measure_alignment(network: nn.Module, batches: Iterable[dict[str, torch.Tensor]]) -> dict[str, float]:
-    """Means of :func:`alignment_stats` over the positive samples of ``batches`` whose target map is not empty
-    (a centre that rounds to the cell beyond the grid has none), plus ``samples`` (their number)."""
+def positive_outputs(network: nn.Module, batches: Iterable[dict[str, torch.Tensor]]
+                     ) -> Iterator[tuple[dict[str, torch.Tensor], torch.Tensor]]:
+    """The network's outputs (eval mode) on the positive samples of ``batches`` whose target map is not empty (a
+    centre that rounds to the cell beyond the grid has none), with their (N, 1, H, W) target maps ``G``."""
     network.eval()
-    collected: dict[str, list[torch.Tensor]] = {key: [] for key in STATS}
     for data in batches:
         positive = data["positive"].to(torch.bool)
         if not bool(positive.any()):
             continue
         out = network(data["template_images"][positive], data["search_images"][positive],
                       data["history_images"][positive])
-        motion = out["motion_map"].float()
-        heatmap = generate_heatmap(data["search_anno"][positive], motion.shape[-1]).unsqueeze(1)
+        heatmap = generate_heatmap(data["search_anno"][positive], out["motion_map"].shape[-1]).unsqueeze(1)
         kept = heatmap.flatten(1).amax(dim=1) > 0
-        if not bool(kept.any()):
-            continue
-        for key, values in alignment_stats(motion[kept], heatmap[kept]).items():
-            collected[key].append(values)
-    if not collected["s_f"]:
+        if bool(kept.any()):
+            yield {key: value[kept] for key, value in out.items()}, heatmap[kept]
+
+
+def concat_samples(per_batch: Iterable[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
+    """Per-sample statistics (dicts of (N,) tensors, one per batch) joined over the batches."""
+    collected: dict[str, list[torch.Tensor]] = {}
+    for stats in per_batch:
+        for key, values in stats.items():
+            collected.setdefault(key, []).append(values)
+    if not collected:
         raise DataError("no positive sample with a target cell in the batches measured (more batches?)")
-    result = {key: float(torch.cat(values).mean()) for key, values in collected.items()}
-    result["samples"] = float(sum(len(values) for values in collected["s_f"]))
-    return result
+    return {key: torch.cat(values) for key, values in collected.items()}
+
+
+def measure_alignment(network: nn.Module, batches: Iterable[dict[str, torch.Tensor]]) -> dict[str, float]:
+    """Means of :func:`alignment_stats` over the samples of :func:`positive_outputs`, plus ``samples``."""
+    samples = concat_samples(alignment_stats(out["motion_map"].float(), heatmap)
+                             for out, heatmap in positive_outputs(network, batches))
+    return {**{key: float(values.mean()) for key, values in samples.items()}, "samples": float(len(samples["s_f"]))}
