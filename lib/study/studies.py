@@ -82,6 +82,14 @@ CMRTRACK_FBN_SF6 = _search_factor_6(_factual_norm(CMRTRACK))
 CENTRED_SF6_ROWS = (SEARCH_FACTOR_6_ROWS[0], _search_factor_6(_centred_grid(NO_COUNTERFACTUAL)),
                     _search_factor_6(_centred_grid(_factual_norm(CMRTRACK))))
 
+# With the default soft-argmax temperature T = 1 the distance d_sm between the centres of S_t and M_t, one of the
+# reliability MLP's three inputs, keeps nothing of M_t's localisation error on val batches (the odds of the many
+# background cells outweigh the peak's; ``tracking/motion_alignment.py --reliability``, docs/results.md); T = 0.1
+# keeps most of it. The row tests whether an informative d_sm changes what r_t does.
+SHARP_SOFTARGMAX_SF6 = _search_factor_6(_switch_option(
+    _centred_grid(_factual_norm(CMRTRACK)), "MODEL.CMR.SOFTARGMAX_TEMPERATURE=1.0",
+    "MODEL.CMR.SOFTARGMAX_TEMPERATURE=0.1", "_t01", ", soft-argmax T 0.1"))
+
 STUDIES: dict[str, tuple[Variant, ...]] = {
     "main": (BASELINE, CMRTRACK),
     "ablation": (
@@ -118,7 +126,7 @@ STUDIES: dict[str, tuple[Variant, ...]] = {
         replace(CMRTRACK, label="default (gamma 1.0, alpha 0.5, beta 0.5, m 0.12)"),
     ),
     # Not a table of the paper: the rows that the bar of the study names, at the paper's search factor.
-    "search_factor": SEARCH_FACTOR_6_ROWS + (CMRTRACK_FBN_SF6,) + CENTRED_SF6_ROWS[1:],
+    "search_factor": SEARCH_FACTOR_6_ROWS + (CMRTRACK_FBN_SF6,) + CENTRED_SF6_ROWS[1:] + (SHARP_SOFTARGMAX_SF6,),
     # Not a table of the paper: tests the diagnosis in docs/results.md that CMRTrack loses abrupt jumps because
     # consecutive training frames almost never show the target and its previous position apart.
     "diagnosis": (
@@ -137,6 +145,8 @@ BAR_ROWS: dict[str, tuple[Variant, Variant, Variant]] = {
     "search factor 6": SEARCH_FACTOR_6_ROWS,
     "search factor 6, factual BN statistics": SEARCH_FACTOR_6_ROWS[:2] + (CMRTRACK_FBN_SF6,),
     "search factor 6, factual BN statistics, centred motion grid": CENTRED_SF6_ROWS,
+    "search factor 6, factual BN statistics, centred motion grid, soft-argmax T 0.1":
+        CENTRED_SF6_ROWS[:2] + (SHARP_SOFTARGMAX_SF6,),
 }
 
 
