@@ -89,6 +89,11 @@ CENTRED_SF6_ROWS = (SEARCH_FACTOR_6_ROWS[0], _search_factor_6(_centred_grid(NO_C
 SHARP_SOFTARGMAX_SF6 = _search_factor_6(_switch_option(
     _centred_grid(_factual_norm(CMRTRACK)), "MODEL.CMR.SOFTARGMAX_TEMPERATURE=1.0",
     "MODEL.CMR.SOFTARGMAX_TEMPERATURE=0.1", "_t01", ", soft-argmax T 0.1"))
+# The paper's total loss names no focal loss on S_t alone (docs/cmr.md); the code keeps OSTrack's. The row trains the
+# paper's sum as written.
+NO_APPEARANCE_FOCAL_SF6 = _search_factor_6(_switch_option(
+    _centred_grid(_factual_norm(CMRTRACK)), "TRAIN.FOCAL_WEIGHT=1.0", "TRAIN.FOCAL_WEIGHT=0.0", "_nofocal",
+    ", no focal loss on S_t"))
 
 STUDIES: dict[str, tuple[Variant, ...]] = {
     "main": (BASELINE, CMRTRACK),
@@ -126,7 +131,8 @@ STUDIES: dict[str, tuple[Variant, ...]] = {
         replace(CMRTRACK, label="default (gamma 1.0, alpha 0.5, beta 0.5, m 0.12)"),
     ),
     # Not a table of the paper: the rows that the bar of the study names, at the paper's search factor.
-    "search_factor": SEARCH_FACTOR_6_ROWS + (CMRTRACK_FBN_SF6,) + CENTRED_SF6_ROWS[1:] + (SHARP_SOFTARGMAX_SF6,),
+    "search_factor": (SEARCH_FACTOR_6_ROWS + (CMRTRACK_FBN_SF6,) + CENTRED_SF6_ROWS[1:]
+                      + (SHARP_SOFTARGMAX_SF6, NO_APPEARANCE_FOCAL_SF6)),
     # Not a table of the paper: tests the diagnosis in docs/results.md that CMRTrack loses abrupt jumps because
     # consecutive training frames almost never show the target and its previous position apart.
     "diagnosis": (
