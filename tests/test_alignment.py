@@ -76,11 +76,15 @@ def test_cli_prints_the_statistics_of_a_checkpoint(tmp_path: Path) -> None:
                           capture_output=True, text=True, timeout=300, check=False)
     assert both.returncode == 0, both.stderr[-2000:]
     first, second = both.stdout.splitlines()
-    assert first == done.stdout.strip()  # the same val samples for both lines
+    assert first == done.stdout.strip()  # the alignment line does not change with --reliability
     words = second.split()
-    assert words[0::2] == ["r_mean", "r_std", "d_sm_mean", "d_sm_std", "corr_r_error", "corr_d_sm_error",
-                           "corr_d_peak_error", "samples"]
-    assert 0.0 < float(words[1]) < 1.0 and words[-1] == done.stdout.split()[-1]
+    assert words[0::2] == ["r_mean", "r_std", "d_sm_mean", "d_sm_std", "motion_error_mean", "corr_r_error",
+                           "corr_p_s_error", "corr_p_m_error", "corr_d_sm_error", "corr_d_peak_error", "samples"]
+    assert 0.0 < float(words[1]) < 1.0 and words[-1] == done.stdout.split()[-1]  # the same samples
+    for text in ("0.1,x", "0.1,0"):
+        refused = subprocess.run(command[:-1] + ["--reliability", "--temperatures", text], cwd=REPO_ROOT, env=env,
+                                 capture_output=True, text=True, timeout=300, check=False)
+        assert refused.returncode != 0 and "--temperatures" in refused.stderr and refused.stdout == ""
     bad = subprocess.run(command + ["MODEL.CMR.MOTION_GRID=corner"], cwd=REPO_ROOT, env=env, capture_output=True,
                          text=True, timeout=300, check=False)
     assert bad.returncode != 0 and "MODEL.CMR.MOTION_GRID" in bad.stderr

@@ -16,6 +16,7 @@ from lib.study import reproduce
 from lib.study.pipeline import ensure_benchmark
 from lib.study.reproduce import (DECODING_RULES, Budget, execute_run, record_path, rules_table, run_study,
                                   score_holdout, score_rule, seed_agreement, study_table)
+from lib.study import studies
 from lib.study.studies import STUDIES, get_study
 from lib.synthetic import FrameRange, generate_dataset
 from lib.utils.errors import ConfigError
@@ -125,6 +126,8 @@ def test_every_study_variant_loads_and_unknown_studies_are_refused() -> None:
     assert {"gamma_0.8", "gamma_1.2", "alpha_0.3", "alpha_0.7", "beta_0.3", "beta_0.7", "m_0.08", "m_0.16"} <= params
     with pytest.raises(ConfigError, match="--study"):
         get_study("everything")
+    with pytest.raises(ConfigError, match="no option MODEL.CMR.MOTION_GRID=patch to switch"):
+        studies._switch_option(get_study("search_factor")[-1], "MODEL.CMR.MOTION_GRID=patch", "X=1", "_x", "")
 
 
 def _write_record(variant, seed: int, test_auc: float, holdout_auc: float | None, val_auc: float = 50.0,

@@ -46,10 +46,18 @@ def _ablation(name: str, label: str, paper: tuple[float, float, float, float]) -
     return Variant(name, label, "cmrtrack", f"ablations/{name}", options, paper)
 
 
+def _add_option(variant: Variant, new: str, suffix: str, label: str) -> Variant:
+    """``variant`` with the option ``new`` appended, ``suffix`` added to its name and ``label`` to its label."""
+    return replace(variant, name=f"{variant.name}{suffix}", label=f"{variant.label}{label}",
+                   cfg_options=variant.cfg_options + (new,))
+
+
 def _switch_option(variant: Variant, old: str, new: str, suffix: str, label: str) -> Variant:
-    """``variant`` with the option ``old`` dropped and ``new`` appended, ``suffix`` added to its name."""
-    options = tuple(option for option in variant.cfg_options if option != old) + (new,)
-    return replace(variant, name=f"{variant.name}{suffix}", label=f"{variant.label}{label}", cfg_options=options)
+    """``variant`` with its option ``old`` replaced by ``new`` (appended), as :func:`_add_option` names it."""
+    if old not in variant.cfg_options:
+        raise ConfigError(f"variant {variant.name}: has no option {old} to switch")
+    dropped = replace(variant, cfg_options=tuple(option for option in variant.cfg_options if option != old))
+    return _add_option(dropped, new, suffix, label)
 
 
 def _factual_norm(variant: Variant) -> Variant:
@@ -83,17 +91,16 @@ CENTRED_SF6_ROWS = (SEARCH_FACTOR_6_ROWS[0], _search_factor_6(_centred_grid(NO_C
                     _search_factor_6(_centred_grid(_factual_norm(CMRTRACK))))
 
 # With the default soft-argmax temperature T = 1 the distance d_sm between the centres of S_t and M_t, one of the
-# reliability MLP's three inputs, keeps nothing of M_t's localisation error on val batches (the odds of the many
-# background cells outweigh the peak's; ``tracking/motion_alignment.py --reliability``, docs/results.md); T = 0.1
-# keeps most of it. The row tests whether an informative d_sm changes what r_t does.
-SHARP_SOFTARGMAX_SF6 = _search_factor_6(_switch_option(
-    _centred_grid(_factual_norm(CMRTRACK)), "MODEL.CMR.SOFTARGMAX_TEMPERATURE=1.0",
-    "MODEL.CMR.SOFTARGMAX_TEMPERATURE=0.1", "_t01", ", soft-argmax T 0.1"))
+# reliability MLP's three inputs, is uncorrelated with M_t's localisation error on val batches (the odds of the
+# many background cells outweigh the peak's; ``tracking/motion_alignment.py --reliability``, docs/results.md); at
+# T = 0.1 it goes with it. The row tests whether an informative d_sm changes what r_t does. It is not a bar row: the
+# `no_counterfactual` partner would need the same temperature (its reliability MLP sees d_sm too).
+SHARP_SOFTARGMAX_SF6 = _search_factor_6(_add_option(
+    _centred_grid(_factual_norm(CMRTRACK)), "MODEL.CMR.SOFTARGMAX_TEMPERATURE=0.1", "_t01", ", soft-argmax T 0.1"))
 # The paper's total loss names no focal loss on S_t alone (docs/cmr.md); the code keeps OSTrack's. The row trains the
 # paper's sum as written.
-NO_APPEARANCE_FOCAL_SF6 = _search_factor_6(_switch_option(
-    _centred_grid(_factual_norm(CMRTRACK)), "TRAIN.FOCAL_WEIGHT=1.0", "TRAIN.FOCAL_WEIGHT=0.0", "_nofocal",
-    ", no focal loss on S_t"))
+NO_APPEARANCE_FOCAL_SF6 = _search_factor_6(_add_option(
+    _centred_grid(_factual_norm(CMRTRACK)), "TRAIN.FOCAL_WEIGHT=0.0", "_nofocal", ", no focal loss on S_t"))
 
 STUDIES: dict[str, tuple[Variant, ...]] = {
     "main": (BASELINE, CMRTRACK),
@@ -151,8 +158,6 @@ BAR_ROWS: dict[str, tuple[Variant, Variant, Variant]] = {
     "search factor 6": SEARCH_FACTOR_6_ROWS,
     "search factor 6, factual BN statistics": SEARCH_FACTOR_6_ROWS[:2] + (CMRTRACK_FBN_SF6,),
     "search factor 6, factual BN statistics, centred motion grid": CENTRED_SF6_ROWS,
-    "search factor 6, factual BN statistics, centred motion grid, soft-argmax T 0.1":
-        CENTRED_SF6_ROWS[:2] + (SHARP_SOFTARGMAX_SF6,),
 }
 
 

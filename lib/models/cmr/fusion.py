@@ -29,13 +29,17 @@ def soft_argmax(logits: torch.Tensor, temperature: float = 1.0) -> torch.Tensor:
     return torch.stack([weights.sum(dim=2) @ xs, weights.sum(dim=3) @ ys], dim=-1)
 
 
+def centre_distance(first: torch.Tensor, second: torch.Tensor) -> torch.Tensor:
+    """(B, 2) and (B, 2) centres in normalised grid coordinates -> (B,) distances / sqrt(2), in [0, 1]."""
+    return (first - second).norm(dim=1) / math.sqrt(2.0)
+
+
 def reliability_features(maps: torch.Tensor, logits: torch.Tensor, temperature: float) -> torch.Tensor:
     """``[p_s, p_m, d_sm]`` (B, 3) from ``maps`` = ``[S_t, M_t]`` (B, 2, H, W) and their ``logit``: the peaks of both
-    maps and the distance of their soft-argmax centres / sqrt(2)."""
+    maps and the :func:`centre_distance` of their soft-argmax centres."""
     peaks = maps.flatten(2).amax(dim=2)
     centres = soft_argmax(logits, temperature)
-    d_sm = (centres[:, 0] - centres[:, 1]).norm(dim=1, keepdim=True) / math.sqrt(2.0)
-    return torch.cat([peaks, d_sm], dim=1)
+    return torch.cat([peaks, centre_distance(centres[:, 0], centres[:, 1]).unsqueeze(1)], dim=1)
 
 
 class ScoreFusion(nn.Module):

@@ -15,19 +15,19 @@ from lib.train.actors.cmrtrack import weighted_response
 from lib.utils.errors import DataError
 from lib.utils.heatmap import generate_heatmap
 
-STATS = ("at_target", "within_one", "s_f", "s_b")
+def peak_cells(maps: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B, 1, H, W) maps -> the (B,) row and (B,) column of each map's argmax cell."""
+    index = maps.flatten(1).argmax(dim=1)
+    return index // maps.shape[-1], index % maps.shape[-1]
 
 
 def alignment_stats(motion: torch.Tensor, heatmap: torch.Tensor) -> dict[str, torch.Tensor]:
     """Per-sample statistics of (B, 1, H, W) motion maps against their (B, 1, H, W) targets (non-zero maps):
     ``at_target`` (M's peak cell is G's), ``within_one`` (at most one cell away on both axes), ``s_f`` and ``s_b``
     (the actor's weighted responses), each (B,)."""
-    width = motion.shape[-1]
-    peak_m = motion.flatten(1).argmax(dim=1)
-    peak_g = heatmap.flatten(1).argmax(dim=1)
-    rows = (peak_m // width - peak_g // width).abs()
-    cols = (peak_m % width - peak_g % width).abs()
-    return {"at_target": (peak_m == peak_g).float(), "within_one": ((rows <= 1) & (cols <= 1)).float(),
+    (rows_m, cols_m), (rows_g, cols_g) = peak_cells(motion), peak_cells(heatmap)
+    rows, cols = (rows_m - rows_g).abs(), (cols_m - cols_g).abs()
+    return {"at_target": ((rows == 0) & (cols == 0)).float(), "within_one": ((rows <= 1) & (cols <= 1)).float(),
             "s_f": weighted_response(motion, heatmap), "s_b": weighted_response(motion, 1.0 - heatmap)}
 
 
