@@ -15,6 +15,7 @@ from lib.train.actors.cmrtrack import weighted_response
 from lib.utils.errors import DataError
 from lib.utils.heatmap import generate_heatmap
 
+
 def peak_cells(maps: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(B, 1, H, W) maps -> the (B,) row and (B,) column of each map's argmax cell."""
     index = maps.flatten(1).argmax(dim=1)

@@ -34,12 +34,13 @@ def reliability_samples(out: dict[str, torch.Tensor], heatmap: torch.Tensor, tem
     distance between the argmax cells of ``S_t`` and ``M_t``) and ``motion_error`` (``M_t``'s argmax cell to
     ``G``'s)."""
     maps = torch.cat([out["score_map_app"], out["motion_map"]], dim=1).float()
-    features = reliability_features(maps, logit(maps), temperature)
+    logits = logit(maps)
+    features = reliability_features(maps, logits, temperature)
     score, motion, target = (peak_centres(m) for m in (maps[:, :1], maps[:, 1:], heatmap))
     samples = {"r": out["reliability"][:, 0].float(), "p_s": features[:, 0], "p_m": features[:, 1],
                "d_sm": features[:, 2]}
     for other in other_temperatures:
-        samples[f"d_sm_T{other:g}"] = reliability_features(maps, logit(maps), other)[:, 2]
+        samples[f"d_sm_T{other:g}"] = reliability_features(maps, logits, other)[:, 2]
     return {**samples, "d_peak": centre_distance(score, motion), "motion_error": centre_distance(motion, target)}
 
 
