@@ -18,8 +18,8 @@ import _init_paths  # noqa: F401
 
 from lib.models.load_pretrained import load_pretrained
 from lib.registry import get_script
-from lib.test.analysis.alignment import measure_alignment
-from lib.test.analysis.reliability import measure_reliability
+from lib.test.analysis.alignment import alignment_summary, positive_outputs
+from lib.test.analysis.reliability import reliability_summary, reliability_temperature
 from lib.train.base_functions import build_dataloaders
 from lib.utils.errors import ConfigError, run_cli
 
@@ -60,10 +60,10 @@ def main() -> int:
         raise ConfigError(f"{args.script}: its network has no motion map (use cmrtrack)")
     load_pretrained(network, args.checkpoint, strict=True)
     _, val_loader = build_dataloaders(cfg, args.seed)
-    batches = list(itertools.islice(val_loader, args.batches))
-    lines = [measure_alignment(network, batches)]
+    outputs = list(positive_outputs(network, itertools.islice(val_loader, args.batches)))
+    lines = [alignment_summary(outputs)]
     if args.reliability:
-        lines.append(measure_reliability(network, batches, temperatures))
+        lines.append(reliability_summary(outputs, reliability_temperature(network), temperatures))
     for result in lines:
         print(" ".join(f"samples {value:.0f}" if key == "samples" else f"{key} {value:.3f}"
                        for key, value in result.items()))

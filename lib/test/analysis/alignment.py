@@ -61,8 +61,16 @@ def concat_samples(per_batch: Iterable[dict[str, torch.Tensor]]) -> dict[str, to
     return {key: torch.cat(values) for key, values in collected.items()}
 
 
-def measure_alignment(network: nn.Module, batches: Iterable[dict[str, torch.Tensor]]) -> dict[str, float]:
-    """Means of :func:`alignment_stats` over the samples of :func:`positive_outputs`, plus ``samples``."""
-    samples = concat_samples(alignment_stats(out["motion_map"].float(), heatmap)
-                             for out, heatmap in positive_outputs(network, batches))
+Outputs = Iterable[tuple[dict[str, torch.Tensor], torch.Tensor]]
+
+
+def alignment_summary(outputs: Outputs) -> dict[str, float]:
+    """Means of :func:`alignment_stats` over the samples of ``outputs`` (as :func:`positive_outputs` yields them),
+    plus ``samples``."""
+    samples = concat_samples(alignment_stats(out["motion_map"].float(), heatmap) for out, heatmap in outputs)
     return {**{key: float(values.mean()) for key, values in samples.items()}, "samples": float(len(samples["s_f"]))}
+
+
+def measure_alignment(network: nn.Module, batches: Iterable[dict[str, torch.Tensor]]) -> dict[str, float]:
+    """:func:`alignment_summary` of the network's :func:`positive_outputs` on ``batches``."""
+    return alignment_summary(positive_outputs(network, batches))

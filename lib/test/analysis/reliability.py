@@ -14,7 +14,7 @@ import torch
 from torch import nn
 
 from lib.models.cmr.fusion import centre_distance, logit, reliability_features
-from lib.test.analysis.alignment import concat_samples, peak_cells, positive_outputs
+from lib.test.analysis.alignment import Outputs, concat_samples, peak_cells, positive_outputs
 from lib.utils.errors import ConfigError, DataError
 
 
@@ -61,14 +61,27 @@ def summarise(samples: dict[str, torch.Tensor]) -> dict[str, float]:
     return {**summary, "samples": float(len(error))}
 
 
-def measure_reliability(network: nn.Module, batches: Iterable[dict[str, torch.Tensor]],
-                        other_temperatures: Sequence[float] = ()) -> dict[str, float]:
-    """:func:`summarise` over the samples of ``batches`` (needs a network with a learned reliability MLP)."""
+def reliability_temperature(network: nn.Module) -> float:
+    """The soft-argmax temperature of ``network``'s fusion; ConfigError when it has no learned reliability MLP."""
     fusion = getattr(network, "score_fusion", None)
     if fusion is None or fusion.reliability is None:
         raise ConfigError("the network has no learned reliability (MODEL.CMR.RELIABILITY: learned, with fusion)")
-    samples = concat_samples(reliability_samples(out, heatmap, fusion.temperature, other_temperatures)
-                             for out, heatmap in positive_outputs(network, batches))
+    return fusion.temperature
+
+
+def reliability_summary(outputs: Outputs, temperature: float, other_temperatures: Sequence[float] = ()
+                        ) -> dict[str, float]:
+    """:func:`summarise` over the samples of ``outputs`` (as :func:`positive_outputs` yields them)."""
+    samples = concat_samples(reliability_samples(out, heatmap, temperature, other_temperatures)
+                             for out, heatmap in outputs)
     if len(samples["r"]) < 2:
         raise DataError("only one positive sample with a target cell in the batches measured (more batches?)")
     return summarise(samples)
+
+
+def measure_reliability(network: nn.Module, batches: Iterable[dict[str, torch.Tensor]],
+                        other_temperatures: Sequence[float] = ()) -> dict[str, float]:
+    """:func:`reliability_summary` of the network's :func:`positive_outputs` on ``batches`` (needs a network with a
+    learned reliability MLP)."""
+    temperature = reliability_temperature(network)
+    return reliability_summary(positive_outputs(network, batches), temperature, other_temperatures)
