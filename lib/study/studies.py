@@ -90,13 +90,20 @@ CMRTRACK_FBN_SF6 = _search_factor_6(_factual_norm(CMRTRACK))
 CENTRED_SF6_ROWS = (SEARCH_FACTOR_6_ROWS[0], _search_factor_6(_centred_grid(NO_COUNTERFACTUAL)),
                     _search_factor_6(_centred_grid(_factual_norm(CMRTRACK))))
 
+
+
+def _sharp_softargmax(variant: Variant) -> Variant:
+    """``variant`` with the soft-argmax temperature 0.1 behind the reliability input ``d_sm`` instead of 1."""
+    return _add_option(variant, "MODEL.CMR.SOFTARGMAX_TEMPERATURE=0.1", "_t01", ", soft-argmax T 0.1")
+
+
 # With the default soft-argmax temperature T = 1 the distance d_sm between the centres of S_t and M_t, one of the
 # reliability MLP's three inputs, is uncorrelated with M_t's localisation error on val batches (the odds of the
 # many background cells outweigh the peak's; ``tracking/motion_alignment.py --reliability``, docs/results.md); at
-# T = 0.1 it goes with it. The row tests whether an informative d_sm changes what r_t does. It is not a bar row: the
-# `no_counterfactual` partner would need the same temperature (its reliability MLP sees d_sm too).
-SHARP_SOFTARGMAX_SF6 = _search_factor_6(_add_option(
-    _centred_grid(_factual_norm(CMRTRACK)), "MODEL.CMR.SOFTARGMAX_TEMPERATURE=0.1", "_t01", ", soft-argmax T 0.1"))
+# T = 0.1 it goes with it. The rows test whether an informative d_sm changes what r_t does; `no_counterfactual`
+# needs the same temperature as its partner, since its reliability MLP sees d_sm too.
+SHARP_SF6_ROWS = (SEARCH_FACTOR_6_ROWS[0], _search_factor_6(_sharp_softargmax(_centred_grid(NO_COUNTERFACTUAL))),
+                  _search_factor_6(_sharp_softargmax(_centred_grid(_factual_norm(CMRTRACK)))))
 # The paper's total loss names no focal loss on S_t alone (docs/cmr.md); the code keeps OSTrack's. The row trains the
 # paper's sum as written.
 NO_APPEARANCE_FOCAL_SF6 = _search_factor_6(_add_option(
@@ -139,7 +146,7 @@ STUDIES: dict[str, tuple[Variant, ...]] = {
     ),
     # Not a table of the paper: the rows that the bar of the study names, at the paper's search factor.
     "search_factor": (SEARCH_FACTOR_6_ROWS + (CMRTRACK_FBN_SF6,) + CENTRED_SF6_ROWS[1:]
-                      + (SHARP_SOFTARGMAX_SF6, NO_APPEARANCE_FOCAL_SF6)),
+                      + SHARP_SF6_ROWS[2:] + (NO_APPEARANCE_FOCAL_SF6,) + SHARP_SF6_ROWS[1:2]),
     # Not a table of the paper: tests the diagnosis in docs/results.md that CMRTrack loses abrupt jumps because
     # consecutive training frames almost never show the target and its previous position apart.
     "diagnosis": (
@@ -158,6 +165,7 @@ BAR_ROWS: dict[str, tuple[Variant, Variant, Variant]] = {
     "search factor 6": SEARCH_FACTOR_6_ROWS,
     "search factor 6, factual BN statistics": SEARCH_FACTOR_6_ROWS[:2] + (CMRTRACK_FBN_SF6,),
     "search factor 6, factual BN statistics, centred motion grid": CENTRED_SF6_ROWS,
+    "search factor 6, factual BN statistics, centred motion grid, soft-argmax T 0.1": SHARP_SF6_ROWS,
 }
 
 
