@@ -343,6 +343,24 @@ def test_a_given_difference_map_replaces_the_history() -> None:
             model(z, x, **bad)
 
 
+def test_a_given_motion_map_replaces_the_encoders_downstream() -> None:
+    torch.manual_seed(0)
+    model = CMR.build_model(tiny_cfg(), training=False).eval()
+    z, x, h = inputs()
+    with torch.no_grad():
+        own = model(z, x, h)
+        same = model(z, x, h, motion=own["motion_map"])
+        given = generate_heatmap(torch.tensor([[0.1, 0.2, 0.1, 0.1], [0.6, 0.5, 0.2, 0.1]]), 16).unsqueeze(1)
+        oracle = model(z, x, h, motion=given)
+    for key in ("pred_boxes", "score_map", "reliability"):
+        assert torch.equal(own[key], same[key]), key
+    assert torch.equal(oracle["motion_map"], given) and torch.equal(oracle["diff_map"], own["diff_map"])
+    assert not torch.allclose(oracle["score_map"], own["score_map"])
+    assert not torch.allclose(oracle["score_map_app"], own["score_map_app"])  # the token modulation saw it
+    with pytest.raises(ValueError, match="a given motion map has no counterfactual partner"):
+        model(z, x, h, history_counterfactual=h, motion=given)
+
+
 def test_alpha_and_beta_zero_reproduce_the_baseline() -> None:
     torch.manual_seed(0)
     model = CMR.build_model(tiny_cfg("MODEL.CMR.ALPHA=0", "MODEL.CMR.BETA=0"), training=False).eval()

@@ -156,7 +156,8 @@ def record_path(variant: Variant, seed: int, budget: Budget = Budget()) -> Path:
     return RESULTS_DIR / "runs" / f"{variant.name}__seed{seed}{budget.suffix}.json"
 
 
-def _scores(sequences: list, results_dir: Path, name: str) -> dict[str, float]:
+def score_results(sequences: list, results_dir: Path, name: str) -> dict[str, float]:
+    """AUC, P, P_norm, SA (percent) and fps of the result files in ``results_dir`` on ``sequences``."""
     tracker = evaluate_trackers(sequences, {name: results_dir}).trackers[name]
     scores = {key: 100.0 * getattr(tracker.overall, key) for key in ("auc", "p", "p_norm")}
     scores["sa"] = 100.0 * tracker.overall.sa
@@ -164,13 +165,15 @@ def _scores(sequences: list, results_dir: Path, name: str) -> dict[str, float]:
     return scores
 
 
-def _run(variant: Variant, seed: int, budget: Budget, out_root: Path) -> Run:
+def study_run(variant: Variant, seed: int, budget: Budget, out_root: Path) -> Run:
+    """The :class:`Run` of ``variant`` with ``seed`` and ``budget``, in its folder under the study's ``out_root``."""
     return Run(name=variant.name, script=variant.script, config=variant.config, seed=seed,
                save_dir=out_root / variant.name / f"seed{seed}{budget.suffix}",
                cfg_options=variant.cfg_options + budget.options())
 
 
-def _require_checkpoint(run: Run, epoch: int, path: Path, purpose: str) -> None:
+def require_checkpoint(run: Run, epoch: int, path: Path, purpose: str) -> None:
+    """ConfigError naming the record ``path`` and ``purpose`` unless the run's checkpoint of ``epoch`` exists."""
     checkpoint = run.checkpoint(epoch)
     if not checkpoint.is_file():
         raise ConfigError(f"{path}: {purpose} needs the run's checkpoint {checkpoint}, which is missing "
@@ -189,7 +192,7 @@ def _val_curve(run: Run, budget: Budget, root: Path, run_id_offset: int, threads
     curve = {}
     for epoch in budget.eval_epochs():
         results = track(run, "synth_ir_val", sequences, epoch, threads=threads, run_id=run_id_offset + epoch)
-        curve[epoch] = _scores(sequences, results, run.name)["auc"]
+        curve[epoch] = score_results(sequences, results, run.name)["auc"]
     return curve, len(sequences)
 
 
@@ -198,20 +201,20 @@ def _split_scores(run: Run, dataset: str, root: Path, epoch: int, run_id: int | 
     with complete results there are not tracked again) and return its scores with the sequence count and root."""
     sequences = load_split(dataset, root)
     results = track(run, dataset, sequences, epoch, threads=threads, run_id=run_id)
-    return {**_scores(sequences, results, run.name), "sequences": len(sequences), "root": root.name}
+    return {**score_results(sequences, results, run.name), "sequences": len(sequences), "root": root.name}
 
 
 def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, out_root: Path,
                 threads: int = 0) -> dict[str, Any]:
     """Train, select the epoch on ``synth_ir_val`` by AUC, score ``synth_ir_test``; write and return the record."""
-    run = _run(variant, seed, budget, out_root)
+    run = study_run(variant, seed, budget, out_root)
     started = time.perf_counter()
     train(run)
     trained = time.perf_counter()
     val, val_count = _val_curve(run, budget, data_root, 0, threads)
     chosen = _best_epoch(val)
     test_sequences = load_split("synth_ir_test", data_root)
-    test = _scores(test_sequences, track(run, "synth_ir_test", test_sequences, chosen, threads=threads), variant.name)
+    test = score_results(test_sequences, track(run, "synth_ir_test", test_sequences, chosen, threads=threads), variant.name)
     record = {
         "variant": asdict(variant), "seed": seed, "budget": asdict(budget),
         "cfg_options": list(run.cfg_options), "val_auc": {str(e): v for e, v in val.items()},
@@ -236,8 +239,8 @@ def score_holdout(variant: Variant, seed: int, budget: Budget, holdout_root: Pat
     record = json.loads(path.read_text())
     if split in record:
         return record
-    run = _run(variant, seed, budget, out_root)
-    _require_checkpoint(run, record["chosen_epoch"], path, f"the {SPLIT_NAMES[split]}")
+    run = study_run(variant, seed, budget, out_root)
+    require_checkpoint(run, record["chosen_epoch"], path, f"the {SPLIT_NAMES[split]}")
     started = time.perf_counter()
     scores = _split_scores(run, "synth_ir_test", holdout_root, record["chosen_epoch"], HOLDOUT_RUN_IDS[split],
                            threads)
@@ -287,7 +290,7 @@ def results_folder(variant: Variant, record: dict[str, Any], out_root: Path, rul
         name = "the default decoding" if rule is None else f"rule {rule.name!r}"
         raise ConfigError(f"{record_path(variant, record['seed'], Budget(**record['budget']))}: no {split} scores "
                           f"with {name} (run the study with it)")
-    run = _run(variant, record["seed"], Budget(**record["budget"]), out_root)
+    run = study_run(variant, record["seed"], Budget(**record["budget"]), out_root)
     run_id = _results_run_ids(rule, record, _rule_epoch(record, rule, scored))[split]
     return tracker_dir(run.script, config_label(run.config), "synth_ir_test", run.save_dir, run_id).resolve()
 
@@ -324,17 +327,17 @@ def score_rule(variant: Variant, seed: int, budget: Budget, rule: DecodingRule, 
     missing = [split for split in splits if split not in scored]
     if not missing:
         return record
-    base = _run(variant, seed, budget, out_root)
+    base = study_run(variant, seed, budget, out_root)
     run = replace(base, cfg_options=base.cfg_options + rule.options)
     epoch = _rule_epoch(record, rule, scored)
     if epoch is None:
         if large_val_root is None:
             raise ConfigError(f"decoding rule {rule.name!r} needs a larger val benchmark (--large_val)")
         for evaluated in budget.eval_epochs():
-            _require_checkpoint(base, evaluated, path, f"decoding rule {rule.name!r}")
+            require_checkpoint(base, evaluated, path, f"decoding rule {rule.name!r}")
         scored.update(_choose_on_large_val(run, budget, large_val_root, threads))
         epoch = scored["epoch"]
-    _require_checkpoint(base, epoch, path, f"decoding rule {rule.name!r}")
+    require_checkpoint(base, epoch, path, f"decoding rule {rule.name!r}")
     run_ids = _results_run_ids(rule, record, epoch)
     for split in missing:
         dataset, root = splits[split]

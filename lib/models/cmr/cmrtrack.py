@@ -60,7 +60,7 @@ class CMRTrack(OSTrack):
 
     def forward(self, template: torch.Tensor, search: torch.Tensor, history: torch.Tensor | None = None,
                 history_counterfactual: torch.Tensor | None = None,
-                diff: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+                diff: torch.Tensor | None = None, motion: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """Everything :class:`OSTrack` returns, with ``score_map`` the final map ``S_final``, plus
         ``score_map_app`` (S_t), ``motion_map`` (M_t), ``diff_map`` (D_t), ``reliability`` (B, 1) and, only when
         ``history_counterfactual`` (the target-erased history, training) is given, ``motion_map_cf`` (M~_t).
@@ -68,15 +68,19 @@ class CMRTrack(OSTrack):
 
         The motion input is either ``history`` (training) or ``diff``, a ``D_t`` (B, 1, Hx, Wx) in [0, 1] that the
         caller computed the same way from the same crops (the test tracker does, from its uint8 crops); exactly
-        one of the two is given.
+        one of the two is given. ``motion`` (B, 1, Hs, Ws) in [0, 1], given only by a diagnosis
+        (lib/test/analysis/oracle.py), replaces ``M_t`` downstream of the encoder (token modulation, fusion and
+        the returned ``motion_map``); it cannot be combined with ``history_counterfactual``.
         """
         if (history is None) == (diff is None):
             raise ValueError("CMRTrack.forward: give exactly one of history and diff")
         feat = self.forward_backbone(template, search)
         if diff is None:
             diff = self.difference(search, history)
+        if motion is not None and history_counterfactual is not None:
+            raise ValueError("CMRTrack.forward: a given motion map has no counterfactual partner")
         if history_counterfactual is None:
-            motion, motion_cf = self.motion(diff), None
+            motion, motion_cf = (self.motion(diff) if motion is None else motion), None
         else:
             motion, motion_cf = self.motion_pair(diff, self.difference(search, history_counterfactual))
         feat_map = self.search_feature_map(feat)

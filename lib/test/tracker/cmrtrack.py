@@ -72,11 +72,16 @@ class CMRTrackTracker(OSTrackTracker):
             return self.previous_crop
         return crop_image(self.prev_image, window)
 
-    def run_network(self, search: torch.Tensor, crop: np.ndarray, window: CropWindow) -> dict[str, torch.Tensor]:
-        """``network(template, search, diff=D_t)``; the search crop is kept as the next ``stored`` history."""
+    def difference(self, crop: np.ndarray, window: CropWindow) -> torch.Tensor:
+        """``D_t`` (1, 1, S, S) of the search ``crop`` cut with ``window`` and its history; the crop is kept as the
+        next ``stored`` history."""
         diff = pixel_difference(crop, self.history(window), self.params.device, self.params.dtype)
         self.previous_crop = crop
-        return self.network(self.template, search, diff=diff)
+        return diff
+
+    def run_network(self, search: torch.Tensor, crop: np.ndarray, window: CropWindow) -> dict[str, torch.Tensor]:
+        """``network(template, search, diff=D_t)``."""
+        return self.network(self.template, search, diff=self.difference(crop, window))
 
     def windowed_score(self, out: dict[str, torch.Tensor]) -> torch.Tensor:
         """(1, 1, H, W) float32 map to decode: as the baseline for ``final``; for ``appearance`` the Hann window

@@ -1,0 +1,106 @@
+"""A study row's runs tracked with a perfect motion map (:mod:`lib.test.analysis.oracle`), beside their own scores.
+
+Each run's val-chosen checkpoint is tracked on the ``synth_ir_test`` split of a synthetic benchmark (the study's
+test split or a held-out set) once per mode, into ``<config>_<run id>/`` of the run's folder
+(:data:`ORACLE_RUN_IDS`, + 1 on a held-out set), beside the study's own passes; sequences with complete results
+there are not tracked again. The ``model`` column is the run's record: the same checkpoint with its own ``M_t``.
+"""
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from lib.study.failures import benchmark_conditions
+from lib.study.pipeline import load_split
+from lib.study.reproduce import (SPLIT_NAMES, Budget, ScoredSplit, load_records, record_path, require_checkpoint,
+                                 score_results, study_run)
+from lib.study.studies import Variant
+from lib.test.analysis.failures import FrameConditions
+from lib.test.analysis.oracle import ORACLE_MODES, OracleMotionTracker, visible_frames
+from lib.test.analysis.report import markdown_table
+from lib.test.evaluation.tracker import Tracker, first_labelled_frame, track_sequence
+from lib.test.parameter import build_parameters
+from lib.utils.errors import ConfigError
+
+LOGGER = logging.getLogger("lib.study")
+# Beside the decoding rules' folders (70 to 79) and the held-out sets' (60, 82); + 1 on a held-out set.
+ORACLE_RUN_IDS = {"visible": 86, "oracle": 88}
+
+
+def shown_frames(cond: FrameConditions, mode: str, still_px: float) -> np.ndarray:
+    """(N,) bool frames in which ``mode`` gives the tracker ``G_t`` (:mod:`lib.test.analysis.oracle`)."""
+    if mode == "oracle":
+        return cond.exist.copy()
+    if mode == "visible":
+        return visible_frames(cond, still_px)
+    raise ConfigError(f"motion mode must be one of {', '.join(ORACLE_MODES)}, got {mode!r}")
+
+
+def track_oracle(variant: Variant, record: dict[str, Any], mode: str, split: ScoredSplit, root: Path,
+                 out_root: Path, conditions: dict[str, FrameConditions], still_px: float = 1.0) -> dict[str, float]:
+    """Track the ``synth_ir_test`` split under ``root`` with ``record``'s chosen checkpoint and ``mode``'s motion
+    maps (resuming); return the scores (:func:`score_results`)."""
+    budget = Budget(**record["budget"])
+    run = study_run(variant, record["seed"], budget, out_root)
+    epoch = record["chosen_epoch"]
+    require_checkpoint(run, epoch, record_path(variant, record["seed"], budget), f"the {mode} motion maps")
+    params = build_parameters(run.script, run.config, list(run.cfg_options), checkpoint=run.checkpoint(epoch),
+                              device="cpu", save_dir=run.save_dir)
+    run_id = ORACLE_RUN_IDS[mode] + (split != "test")
+    results = Tracker(params, "synth_ir_test", save_dir=run.save_dir, run_id=run_id)
+    sequences = load_split("synth_ir_test", root)
+    tracker = None
+    for seq in sequences:
+        if results.is_complete(seq):
+            continue
+        if seq.name not in conditions:
+            raise ConfigError(f"{root}: sequence {seq.name} has no simulated conditions")
+        tracker = OracleMotionTracker(params) if tracker is None else tracker
+        tracker.set_sequence(seq.labels.boxes, shown_frames(conditions[seq.name], mode, still_px),
+                             first_labelled_frame(seq.labels, seq.name))
+        results.save(seq.name, track_sequence(tracker, seq))
+    scores = score_results(sequences, results.results_dir, variant.name)
+    LOGGER.info("%s seed %d, %s, %s motion maps: AUC %.1f", variant.name, record["seed"], SPLIT_NAMES[split], mode,
+                scores["auc"])
+    return scores
+
+
+def oracle_table(variant: Variant, budget: Budget, seeds: Sequence[int], split: ScoredSplit, root: Path,
+                 out_root: Path, modes: Sequence[str], still_px: float = 1.0) -> str:
+    """Markdown table: per seed (and their mean) the AUC of the run's own ``M_t`` (its record) and of each mode,
+    with the differences to the own one.
+
+    Raises:
+        ConfigError: a seed without a record with ``budget``, a record without ``split`` scores, an unknown mode.
+    """
+    unknown = [mode for mode in modes if mode not in ORACLE_MODES]
+    if unknown or not modes:
+        raise ConfigError(f"motion modes must be some of {', '.join(ORACLE_MODES)}, got {', '.join(modes) or 'none'}")
+    records = {record["seed"]: record for record in load_records(variant, budget)}
+    missing = [seed for seed in seeds if seed not in records]
+    if missing or not seeds:
+        raise ConfigError(f"{variant.name}: no record with this budget for seed "
+                          f"{', '.join(map(str, missing)) if missing else 'any'}")
+    own_key = "test" if split == "test" else split
+    conditions = benchmark_conditions(root)
+    rows, columns = [], {"model": []}
+    for seed in seeds:
+        record = records[seed]
+        if own_key not in record:
+            raise ConfigError(f"{record_path(variant, seed, budget)}: no {SPLIT_NAMES[split]} scores")
+        own = record[own_key]["auc"]
+        columns["model"].append(own)
+        cells = [str(seed), str(record["chosen_epoch"]), f"{own:.1f}"]
+        for mode in modes:
+            auc = track_oracle(variant, record, mode, split, root, out_root, conditions, still_px)["auc"]
+            columns.setdefault(mode, []).append(auc)
+            cells += [f"{auc:.1f}", f"{auc - own:+.1f}"]
+        rows.append(cells)
+    mean = {name: float(np.mean(values)) for name, values in columns.items()}
+    rows.append(["mean", "", f"{mean['model']:.1f}"]
+                + [cell for mode in modes for cell in (f"{mean[mode]:.1f}", f"{mean[mode] - mean['model']:+.1f}")])
+    header = ["seed", "chosen epoch", "own M_t AUC"] + [cell for mode in modes for cell in (f"{mode} AUC", "Δ")]
+    return markdown_table(header, rows)

@@ -1,0 +1,138 @@
+"""The perfect-motion diagnosis: which frames get the ground truth's Gaussian, where it lies, and a study row's table."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from lib.registry import REPO_ROOT, get_script
+from lib.study import oracle as study_oracle
+from lib.study import reproduce
+from lib.study.oracle import ORACLE_RUN_IDS, oracle_table, shown_frames
+from lib.study.reproduce import Budget, record_path, study_run
+from lib.study.studies import get_study
+from lib.synthetic import FrameRange, generate_dataset
+from lib.test.analysis.failures import FrameConditions
+from lib.test.analysis.oracle import OracleMotionTracker, crop_heatmap, visible_frames
+from lib.test.evaluation.datasets import get_dataset
+from lib.test.evaluation.tracker import track_sequence
+from lib.utils.crop import CropWindow, window_around
+from lib.utils.errors import ConfigError, DataError
+from lib.utils.heatmap import generate_heatmap
+
+CMR = get_script("cmrtrack")
+
+
+def test_visible_frames_need_the_target_now_and_before_with_contrast_and_motion() -> None:
+    cond = FrameConditions(exist=np.array([1, 1, 1, 0, 1, 1, 1, 1], bool), boxes=np.zeros((8, 4)),
+                           contrast=np.array([40, 40, 40, 0, 40, 40, -5, -30.0]),
+                           displacement=np.array([0, 3, 0.5, 0, 3, 3, 3, 3.0]))
+    np.testing.assert_array_equal(visible_frames(cond, still_px=1.0), [0, 1, 0, 0, 0, 1, 0, 1])
+    np.testing.assert_array_equal(shown_frames(cond, "oracle", 1.0), cond.exist)
+    np.testing.assert_array_equal(shown_frames(cond, "visible", 0.0), [0, 1, 1, 0, 0, 1, 0, 1])
+    with pytest.raises(ConfigError, match="motion mode must be one of oracle, visible, got 'model'"):
+        shown_frames(cond, "model", 1.0)
+
+
+def test_the_crop_heatmap_is_the_training_label_of_the_box_in_the_crop() -> None:
+    window = CropWindow(x0=100.0, y0=50.0, side=64.0, out_size=128)
+    box = np.array([124.0, 70.0, 8.0, 8.0])  # crop xywh (48, 40, 16, 16): centre (56, 48) px = cells (7, 6)
+    heatmap = crop_heatmap(box, window, 16)
+    assert heatmap.shape == (1, 1, 16, 16) and float(heatmap[0, 0, 6, 7]) == 1.0
+    torch.testing.assert_close(heatmap[0], generate_heatmap(torch.tensor([[0.375, 0.3125, 0.125, 0.125]]), 16))
+    assert float(crop_heatmap(np.array([400.0, 400.0, 8.0, 8.0]), window, 16).max()) == 0.0  # outside the crop
+
+
+def _tracker_with_spy():
+    torch.manual_seed(0)
+    params = CMR.parameters_fn()("vit_tiny_synth", [], checkpoint="unused.pth.tar", device="cpu")
+    network = CMR.build_model(params.cfg, training=False)
+    calls: list[dict] = []
+    network.register_forward_pre_hook(lambda module, args, kwargs: calls.append(dict(kwargs)), with_kwargs=True)
+    return OracleMotionTracker(params, network=network), params, calls
+
+
+def test_the_tracker_hands_the_network_the_label_gaussian_in_shown_frames_only(tiny_antiuav: Path) -> None:
+    tracker, params, calls = _tracker_with_spy()
+    seq = get_dataset("synth_ir_test", root=tiny_antiuav)[0]
+    with pytest.raises(DataError, match="set_sequence was not called before initialize"):
+        track_sequence(tracker, seq)
+    shown = np.zeros(seq.num_frames, bool)
+    shown[[2, 5]] = True
+    tracker.set_sequence(seq.labels.boxes, shown, 0)
+    result = track_sequence(tracker, seq)
+    assert len(calls) == seq.num_frames - 1 and all(set(c) == {"diff", "motion"} for c in calls)
+    for frame in range(1, seq.num_frames):
+        motion = calls[frame - 1]["motion"]
+        if not shown[frame]:
+            assert float(motion.abs().max()) == 0.0
+            continue
+        window = window_around(result.boxes[frame - 1], params.search_factor, params.search_size)
+        expected = crop_heatmap(seq.labels.boxes[frame], window, 16)
+        assert float(expected.max()) == 1.0
+        torch.testing.assert_close(motion, expected)
+    with pytest.raises(DataError, match="3 label boxes for 4 frames"):
+        tracker.set_sequence(seq.labels.boxes[:3], np.ones(4, bool), 0)
+    tracker.set_sequence(seq.labels.boxes[:3], np.ones(3, bool), 0)
+    with pytest.raises(DataError, match="frame 3: beyond the 3 labelled frames"):
+        track_sequence(tracker, seq)
+
+
+@pytest.fixture(scope="module")
+def synth_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("synth") / "synth_ir"
+    generate_dataset(root, 5, [("test", 2)], FrameRange(10, 10), progress=False)
+    return root
+
+
+def test_a_rows_table_tracks_each_mode_once_beside_the_records_own_auc(synth_root: Path, tmp_path: Path,
+                                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(reproduce, "RESULTS_DIR", tmp_path / "results")
+    variant = next(v for v in get_study("search_factor") if v.name == "cmrtrack_fbn_cg_sf6")
+    out, budget = tmp_path / "out", Budget()
+    run = study_run(variant, 0, budget, out)
+    torch.manual_seed(0)
+    network = CMR.build_model(run.cfg(), training=False)
+    run.checkpoint(12).parent.mkdir(parents=True)
+    torch.save({"net": network.state_dict()}, run.checkpoint(12))
+    record = {"variant": dataclasses.asdict(variant), "seed": 0, "budget": dataclasses.asdict(budget),
+              "chosen_epoch": 12, "test": {"auc": 41.5}}
+    record_path(variant, 0).parent.mkdir(parents=True)
+    record_path(variant, 0).write_text(json.dumps(record))
+    table = oracle_table(variant, budget, [0], "test", synth_root, out, ["oracle", "visible"])
+    lines = table.splitlines()
+    assert [cell.strip() for cell in lines[0].split("|")[1:-1]] == [
+        "seed", "chosen epoch", "own M_t AUC", "oracle AUC", "Δ", "visible AUC", "Δ"]
+    cells = [cell.strip() for cell in lines[2].split("|")[1:-1]]
+    assert cells[:3] == ["0", "12", "41.5"] and len(lines) == 4
+    oracle_auc, visible_auc = float(cells[3]), float(cells[5])
+    assert cells[4] == f"{oracle_auc - 41.5:+.1f}" and cells[6] == f"{visible_auc - 41.5:+.1f}"
+    for mode in ("oracle", "visible"):
+        folder = run.save_dir / "test" / "tracking_results" / "cmrtrack" / f"vit_tiny_synth_{ORACLE_RUN_IDS[mode]:03d}"
+        assert sorted(p.name for p in (folder / "synth_ir_test").glob("*.txt")) == [
+            "synth_test_0000.txt", "synth_test_0000_time.txt", "synth_test_0001.txt", "synth_test_0001_time.txt"]
+    monkeypatch.setattr(study_oracle, "track_sequence", lambda *args: pytest.fail("tracked again"))
+    assert oracle_table(variant, budget, [0], "test", synth_root, out, ["oracle", "visible"]) == table
+    with pytest.raises(ConfigError, match="cmrtrack_fbn_cg_sf6: no record with this budget for seed 1"):
+        oracle_table(variant, budget, [0, 1], "test", synth_root, out, ["oracle"])
+    with pytest.raises(ConfigError, match="no held-out set scores"):
+        oracle_table(variant, budget, [0], "holdout", synth_root, out, ["oracle"])
+    with pytest.raises(ConfigError, match="motion modes must be some of oracle, visible, got model"):
+        oracle_table(variant, budget, [0], "test", synth_root, out, ["model"])
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--variant", "ostrack_sf6"], "--variant: 'ostrack_sf6' is not a cmrtrack row of study 'search_factor'"),
+    (["--variant", "cmrtrack_fbn_cg_sf6", "--split", "holdout"], "--split holdout: needs --holdout DIR"),
+    (["--variant", "cmrtrack_fbn_cg_sf6", "--still_px", "-1"], "--still_px must be >= 0")])
+def test_the_command_refuses_bad_options_with_one_line(options: list[str], message: str) -> None:
+    done = subprocess.run([sys.executable, str(REPO_ROOT / "tracking" / "motion_oracle.py"), "--study",
+                           "search_factor", *options], capture_output=True, text=True, cwd=REPO_ROOT, timeout=120)
+    assert done.returncode != 0 and done.stdout == ""
+    assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1
