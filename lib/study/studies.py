@@ -104,13 +104,6 @@ def _sharp_softargmax(variant: Variant) -> Variant:
 # needs the same temperature as its partner, since its reliability MLP sees d_sm too.
 SHARP_SF6_ROWS = (SEARCH_FACTOR_6_ROWS[0], _search_factor_6(_sharp_softargmax(_centred_grid(NO_COUNTERFACTUAL))),
                   _search_factor_6(_sharp_softargmax(_centred_grid(_factual_norm(CMRTRACK)))))
-# With RESIDUAL_SCALE 2 the motion-aware score can move S_t's logit by at most 2, and the fusion goes at most
-# beta = 0.5 of the way to it: a target at S_t = 0.01 cannot overtake a distractor at 0.5 however sure M_t is. The
-# `cmrtrack_fbn_cg_t01_sf6` runs tracked with the ground truth's Gaussian as M_t (tracking/motion_oracle.py) gain
-# 4.4 held-out AUC points over their own M_t (three seeds); the row lifts the bound to 6 logit units (the paper
-# names a residual factor but not its value).
-WIDE_RESIDUAL_SF6 = _search_factor_6(_add_option(_sharp_softargmax(_centred_grid(_factual_norm(CMRTRACK))),
-                                                 "MODEL.CMR.RESIDUAL_SCALE=6.0", "_rs6", ", residual scale 6"))
 # The paper's total loss names no focal loss on S_t alone (docs/cmr.md); the code keeps OSTrack's. The row trains the
 # paper's sum as written.
 NO_APPEARANCE_FOCAL_SF6 = _search_factor_6(_add_option(
@@ -153,8 +146,7 @@ STUDIES: dict[str, tuple[Variant, ...]] = {
     ),
     # Not a table of the paper: the rows that the bar of the study names, at the paper's search factor.
     "search_factor": (SEARCH_FACTOR_6_ROWS + (CMRTRACK_FBN_SF6,) + CENTRED_SF6_ROWS[1:]
-                      + SHARP_SF6_ROWS[2:] + (NO_APPEARANCE_FOCAL_SF6,) + SHARP_SF6_ROWS[1:2]
-                      + (WIDE_RESIDUAL_SF6,)),
+                      + SHARP_SF6_ROWS[2:] + (NO_APPEARANCE_FOCAL_SF6,) + SHARP_SF6_ROWS[1:2]),
     # Not a table of the paper: tests the diagnosis in docs/results.md that CMRTrack loses abrupt jumps because
     # consecutive training frames almost never show the target and its previous position apart.
     "diagnosis": (
