@@ -77,18 +77,21 @@ def test_counts_split_the_failed_frames_and_onsets_by_condition() -> None:
     cond = _conditions(n, contrast=contrast)
     pred = np.tile(BOX, (n, 1))
     pred[4:] = [300.0, 300.0, 20.0, 20.0]
+    pred[2] = [95.0, 95.0, 30.0, 30.0]  # centred on BOX, IoU 400 / 900: centred but failed
     counts = count_conditions(cond, pred, factor=4.0, min_run=3)
     # frames 1-3 tracked, 4 lost in the crossover, 5-11 searched around the wrong box (outside before faint)
     expected_frames = {"moving": 3, "faint": 1, "outside": 7}
     for k, name in enumerate(CONDITIONS):
         assert counts.frames[k] == expected_frames.get(name, 0)
-        assert counts.failed[k] == (0 if name == "moving" else expected_frames.get(name, 0))
+        assert counts.failed[k] == (1 if name == "moving" else expected_frames.get(name, 0))
+        assert counts.centred[k] == (3 if name == "moving" else 0)
         assert counts.onsets[k] == (1 if name == "faint" else 0)
         assert counts.loss_frames[k] == (8 if name == "faint" else 0)
     table = conditions_table({"t": counts}, {"t": 1})
-    assert "| t | faint | 9.1 | 100.0 | 12.5 | 1.0 | 8.0 |" in table
-    assert "| t | all | 100.0 | 72.7 | 100.0 | 1.0 | 8.0 |" in table
-    assert "| t | still | 0.0 | - | 0.0 | 0.0 | - |" in table
+    assert "| t | faint | 9.1 | 100.0 | 11.1 | 0.0 | 1.0 | 8.0 |" in table
+    assert "| t | moving | 27.3 | 33.3 | 11.1 | 100.0 | 0.0 | - |" in table
+    assert "| t | all | 100.0 | 81.8 | 100.0 | 27.3 | 1.0 | 8.0 |" in table
+    assert "| t | still | 0.0 | - | 0.0 | - | 0.0 | - |" in table
     with pytest.raises(DataError, match="11 tracked boxes for a sequence of 12 frames"):
         count_conditions(cond, pred[:-1], factor=4.0)
 

@@ -11,11 +11,13 @@ import numpy as np
 import pytest
 import torch
 
+from conftest import write_fake_results
 from lib.registry import REPO_ROOT, get_script
 from lib.study import oracle as study_oracle
 from lib.study import reproduce
-from lib.study.oracle import ORACLE_RUN_IDS, oracle_table, shown_frames
-from lib.study.reproduce import Budget, record_path, study_run
+from lib.study.failures import benchmark_conditions
+from lib.study.oracle import ORACLE_RUN_IDS, oracle_conditions, oracle_folder, oracle_table, shown_frames
+from lib.study.reproduce import Budget, record_path, results_folder, score_results, study_run
 from lib.study.studies import get_study
 from lib.synthetic import FrameRange, generate_dataset
 from lib.test.analysis.failures import FrameConditions
@@ -102,21 +104,31 @@ def test_a_rows_table_tracks_each_mode_once_beside_the_records_own_auc(synth_roo
     run.checkpoint(12).parent.mkdir(parents=True)
     torch.save({"net": network.state_dict()}, run.checkpoint(12))
     record = {"variant": dataclasses.asdict(variant), "seed": 0, "budget": dataclasses.asdict(budget),
-              "chosen_epoch": 12, "test": {"auc": 41.5}}
+              "chosen_epoch": 12, "test": {"auc": 41.5, "p": 52.0}}
     record_path(variant, 0).parent.mkdir(parents=True)
     record_path(variant, 0).write_text(json.dumps(record))
     table = oracle_table(variant, budget, [0], "test", synth_root, out, ["oracle", "visible"])
     lines = table.splitlines()
     assert [cell.strip() for cell in lines[0].split("|")[1:-1]] == [
-        "seed", "chosen epoch", "own M_t AUC", "oracle AUC", "Δ", "visible AUC", "Δ"]
+        "seed", "chosen epoch", "own M_t AUC", "own M_t P", "oracle AUC", "oracle P", "visible AUC", "visible P"]
     cells = [cell.strip() for cell in lines[2].split("|")[1:-1]]
-    assert cells[:3] == ["0", "12", "41.5"] and len(lines) == 4
-    oracle_auc, visible_auc = float(cells[3]), float(cells[5])
-    assert cells[4] == f"{oracle_auc - 41.5:+.1f}" and cells[6] == f"{visible_auc - 41.5:+.1f}"
-    for mode in ("oracle", "visible"):
-        folder = run.save_dir / "test" / "tracking_results" / "cmrtrack" / f"vit_tiny_synth_{ORACLE_RUN_IDS[mode]:03d}"
-        assert sorted(p.name for p in (folder / "synth_ir_test").glob("*.txt")) == [
+    assert cells[:4] == ["0", "12", "41.5", "52.0"] and len(lines) == 4
+    sequences = get_dataset("synth_ir_test", root=synth_root)
+    for mode, cell in (("oracle", 4), ("visible", 6)):
+        folder = oracle_folder(variant, record, mode, "test", out)
+        assert folder.name == "synth_ir_test" and folder.parent.name == f"vit_tiny_synth_{ORACLE_RUN_IDS[mode]:03d}"
+        assert sorted(p.name for p in folder.glob("*.txt")) == [
             "synth_test_0000.txt", "synth_test_0000_time.txt", "synth_test_0001.txt", "synth_test_0001_time.txt"]
+        scores = score_results(sequences, folder, mode)
+        assert cells[cell] == f"{scores['auc']:.1f} ({scores['auc'] - 41.5:+.1f})"
+        assert cells[cell + 1] == f"{scores['p']:.1f} ({scores['p'] - 52.0:+.1f})"
+    assert [cell.strip() for cell in lines[3].split("|")[1:-1]][:4] == ["mean", "", "41.5", "52.0"]
+    write_fake_results(results_folder(variant, record, out, None, "test"), sequences, 0.0)
+    counts = oracle_conditions(variant, budget, [0], "test", synth_root, out, ["oracle"])
+    frames = sum(int(cond.exist[1:].sum()) for cond in benchmark_conditions(synth_root).values())
+    assert list(counts) == ["own M_t", "oracle"]
+    assert counts["own M_t"].centred.sum() == frames and counts["own M_t"].failed.sum() == 0
+    assert counts["oracle"].frames.sum() == frames
     monkeypatch.setattr(study_oracle, "track_sequence", lambda *args: pytest.fail("tracked again"))
     assert oracle_table(variant, budget, [0], "test", synth_root, out, ["oracle", "visible"]) == table
     with pytest.raises(ConfigError, match="cmrtrack_fbn_cg_sf6: no record with this budget for seed 1"):

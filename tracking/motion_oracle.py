@@ -2,12 +2,14 @@
 
     python tracking/motion_oracle.py --study search_factor --variant cmrtrack_fbn_cg_sf6 [--epochs 24 \
         --eval_every 2] [--seeds 0,1,2] [--split test|holdout] [--data data/synth_ir] \
-        [--holdout data/synth_ir_holdout] [--modes visible,oracle] [--still_px 1.0] [--write FILE]
+        [--holdout data/synth_ir_holdout] [--modes visible,oracle] [--still_px 1.0] [--conditions] [--write FILE]
 
 A diagnosis that reads the labels while tracking (lib/test/analysis/oracle.py): each run's val-chosen checkpoint
 tracks the split with ``G_t`` in place of its motion map, in every labelled frame (``oracle``) or only where the
-difference map shows the target (``visible``), and the AUC is printed beside the run's own (its record). Needs the
-runs' checkpoints under ``--out`` (a fresh clone does not have them); results are kept and reused.
+difference map shows the target (``visible``), and the AUC and P are printed beside the run's own (its record).
+``--conditions`` adds tracking/failure_analysis.py's table per frame condition for the own and the modes' results
+(summed over the seeds), whose "centred" column says how often the box centre found the target whatever its size.
+Needs the runs' checkpoints under ``--out`` (a fresh clone does not have them); results are kept and reused.
 """
 import argparse
 from pathlib import Path
@@ -16,10 +18,11 @@ import _init_paths  # noqa: F401
 
 from lib.registry import REPO_ROOT
 from lib.study.cli import add_budget_arguments, budget_from_args
-from lib.study.oracle import oracle_table
+from lib.study.oracle import oracle_conditions, oracle_table
 from lib.study.pipeline import check_crossover_model
 from lib.study.reproduce import SPLIT_CROSSOVER, parse_seeds
 from lib.study.studies import STUDIES, get_study
+from lib.test.analysis.failures import conditions_table
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
 from lib.utils.io import atomic_write_text
@@ -38,6 +41,7 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--modes", default="visible,oracle", help="comma-separated: visible, oracle")
     parser.add_argument("--still_px", type=float, default=1.0,
                         help="visible: the target must have moved at least this many pixels")
+    parser.add_argument("--conditions", action="store_true", help="also the table per frame condition")
     parser.add_argument("--write", default=None, help="also write the printed table to this markdown file")
     return parser.parse_args()
 
@@ -56,11 +60,14 @@ def main() -> int:
     root = Path(args.holdout if args.split == "holdout" else args.data or env_settings().synth_ir_dir).resolve()
     check_crossover_model(root, SPLIT_CROSSOVER[args.split])
     modes = [mode for mode in args.modes.split(",") if mode]
-    table = oracle_table(variant, budget_from_args(args), parse_seeds(args.seeds), args.split, root,
-                         Path(args.out).resolve(), modes, args.still_px)
+    budget, seeds, out_root = budget_from_args(args), parse_seeds(args.seeds), Path(args.out).resolve()
+    report = oracle_table(variant, budget, seeds, args.split, root, out_root, modes, args.still_px) + "\n"
+    if args.conditions:
+        counts = oracle_conditions(variant, budget, seeds, args.split, root, out_root, modes)
+        report += "\n" + conditions_table(counts, {label: len(seeds) for label in counts})
     if args.write:
-        atomic_write_text(args.write, table + "\n")
-    print(table)
+        atomic_write_text(args.write, report)
+    print(report, end="")
     return 0
 
 

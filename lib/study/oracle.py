@@ -13,16 +13,17 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from lib.study.failures import benchmark_conditions
+from lib.study.failures import benchmark_conditions, tracked_search_factor
 from lib.study.pipeline import load_split
 from lib.study.reproduce import (SPLIT_NAMES, Budget, ScoredSplit, load_records, record_path, require_checkpoint,
-                                 score_results, study_run)
+                                 results_folder, score_results, study_run)
 from lib.study.studies import Variant
-from lib.test.analysis.failures import FrameConditions
+from lib.test.analysis.failures import ConditionCounts, FrameConditions, count_conditions
 from lib.test.analysis.oracle import ORACLE_MODES, OracleMotionTracker, visible_frames
 from lib.test.analysis.report import markdown_table
+from lib.test.analysis.results_io import read_result_file, tracker_dir
 from lib.test.evaluation.tracker import Tracker, first_labelled_frame, track_sequence
-from lib.test.parameter import build_parameters
+from lib.test.parameter import build_parameters, config_label
 from lib.utils.errors import ConfigError
 
 LOGGER = logging.getLogger("lib.study")
@@ -39,6 +40,17 @@ def shown_frames(cond: FrameConditions, mode: str, still_px: float) -> np.ndarra
     raise ConfigError(f"motion mode must be one of {', '.join(ORACLE_MODES)}, got {mode!r}")
 
 
+def _run_id(mode: str, split: ScoredSplit) -> int:
+    return ORACLE_RUN_IDS[mode] + (split != "test")
+
+
+def oracle_folder(variant: Variant, record: dict[str, Any], mode: str, split: ScoredSplit, out_root: Path) -> Path:
+    """The results folder of ``record``'s run tracked with ``mode``'s motion maps on ``split``."""
+    run = study_run(variant, record["seed"], Budget(**record["budget"]), out_root)
+    return tracker_dir(run.script, config_label(run.config), "synth_ir_test", run.save_dir,
+                       _run_id(mode, split)).resolve()
+
+
 def track_oracle(variant: Variant, record: dict[str, Any], mode: str, split: ScoredSplit, root: Path,
                  out_root: Path, conditions: dict[str, FrameConditions], still_px: float = 1.0) -> dict[str, float]:
     """Track the ``synth_ir_test`` split under ``root`` with ``record``'s chosen checkpoint and ``mode``'s motion
@@ -49,8 +61,7 @@ def track_oracle(variant: Variant, record: dict[str, Any], mode: str, split: Sco
     require_checkpoint(run, epoch, record_path(variant, record["seed"], budget), f"the {mode} motion maps")
     params = build_parameters(run.script, run.config, list(run.cfg_options), checkpoint=run.checkpoint(epoch),
                               device="cpu", save_dir=run.save_dir)
-    run_id = ORACLE_RUN_IDS[mode] + (split != "test")
-    results = Tracker(params, "synth_ir_test", save_dir=run.save_dir, run_id=run_id)
+    results = Tracker(params, "synth_ir_test", save_dir=run.save_dir, run_id=_run_id(mode, split))
     sequences = load_split("synth_ir_test", root)
     tracker = None
     for seq in sequences:
@@ -68,39 +79,75 @@ def track_oracle(variant: Variant, record: dict[str, Any], mode: str, split: Sco
     return scores
 
 
-def oracle_table(variant: Variant, budget: Budget, seeds: Sequence[int], split: ScoredSplit, root: Path,
-                 out_root: Path, modes: Sequence[str], still_px: float = 1.0) -> str:
-    """Markdown table: per seed (and their mean) the AUC of the run's own ``M_t`` (its record) and of each mode,
-    with the differences to the own one.
-
-    Raises:
-        ConfigError: a seed without a record with ``budget``, a record without ``split`` scores, an unknown mode.
-    """
-    unknown = [mode for mode in modes if mode not in ORACLE_MODES]
-    if unknown or not modes:
-        raise ConfigError(f"motion modes must be some of {', '.join(ORACLE_MODES)}, got {', '.join(modes) or 'none'}")
+def _records(variant: Variant, budget: Budget, seeds: Sequence[int], split: ScoredSplit) -> list[dict[str, Any]]:
+    """The records of ``seeds``; ConfigError for a seed without one, or a record without ``split`` scores."""
     records = {record["seed"]: record for record in load_records(variant, budget)}
     missing = [seed for seed in seeds if seed not in records]
     if missing or not seeds:
         raise ConfigError(f"{variant.name}: no record with this budget for seed "
                           f"{', '.join(map(str, missing)) if missing else 'any'}")
-    own_key = "test" if split == "test" else split
-    conditions = benchmark_conditions(root)
-    rows, columns = [], {"model": []}
     for seed in seeds:
-        record = records[seed]
-        if own_key not in record:
+        if split not in records[seed]:
             raise ConfigError(f"{record_path(variant, seed, budget)}: no {SPLIT_NAMES[split]} scores")
-        own = record[own_key]["auc"]
-        columns["model"].append(own)
-        cells = [str(seed), str(record["chosen_epoch"]), f"{own:.1f}"]
-        for mode in modes:
-            auc = track_oracle(variant, record, mode, split, root, out_root, conditions, still_px)["auc"]
-            columns.setdefault(mode, []).append(auc)
-            cells += [f"{auc:.1f}", f"{auc - own:+.1f}"]
-        rows.append(cells)
-    mean = {name: float(np.mean(values)) for name, values in columns.items()}
-    rows.append(["mean", "", f"{mean['model']:.1f}"]
-                + [cell for mode in modes for cell in (f"{mean[mode]:.1f}", f"{mean[mode] - mean['model']:+.1f}")])
-    header = ["seed", "chosen epoch", "own M_t AUC"] + [cell for mode in modes for cell in (f"{mode} AUC", "Δ")]
+    return [records[seed] for seed in seeds]
+
+
+def _check_modes(modes: Sequence[str]) -> None:
+    unknown = [mode for mode in modes if mode not in ORACLE_MODES]
+    if unknown or not modes:
+        raise ConfigError(f"motion modes must be some of {', '.join(ORACLE_MODES)}, got {', '.join(modes) or 'none'}")
+
+
+def _cell(value: float, own: float) -> str:
+    return f"{value:.1f} ({value - own:+.1f})"
+
+
+def oracle_table(variant: Variant, budget: Budget, seeds: Sequence[int], split: ScoredSplit, root: Path,
+                 out_root: Path, modes: Sequence[str], still_px: float = 1.0) -> str:
+    """Markdown table: per seed (and their mean) the AUC and P of the run's own ``M_t`` (its record) and of each
+    mode, with the differences to the own ones in brackets. Tracks what is not tracked yet.
+
+    Raises:
+        ConfigError: a seed without a record with ``budget``, a record without ``split`` scores, an unknown mode.
+    """
+    _check_modes(modes)
+    records = _records(variant, budget, seeds, split)
+    conditions = benchmark_conditions(root)
+    scores = {"own": [record[split] for record in records]}
+    for mode in modes:
+        scores[mode] = [track_oracle(variant, record, mode, split, root, out_root, conditions, still_px)
+                        for record in records]
+    means = {label: {key: float(np.mean([value[key] for value in values])) for key in ("auc", "p")}
+             for label, values in scores.items()}
+    labelled = [([str(record["seed"]), str(record["chosen_epoch"])], {label: values[k] for label, values in
+                 scores.items()}) for k, record in enumerate(records)]
+    rows = [first + [f"{values['own']['auc']:.1f}", f"{values['own']['p']:.1f}"]
+            + [_cell(values[mode][key], values["own"][key]) for mode in modes for key in ("auc", "p")]
+            for first, values in labelled + [(["mean", ""], means)]]
+    header = ["seed", "chosen epoch", "own M_t AUC", "own M_t P"]
+    header += [f"{mode} {metric}" for mode in modes for metric in ("AUC", "P")]
     return markdown_table(header, rows)
+
+
+def oracle_conditions(variant: Variant, budget: Budget, seeds: Sequence[int], split: ScoredSplit, root: Path,
+                      out_root: Path, modes: Sequence[str], **options: float) -> dict[str, ConditionCounts]:
+    """:class:`ConditionCounts` per tracking (``"own M_t"`` and each mode) summed over the ``seeds``' runs, from the
+    result files that :func:`oracle_table` left; ``options`` go to :func:`count_conditions`.
+
+    Raises:
+        ConfigError: as :func:`oracle_table`; DataError: a result file is missing or malformed.
+    """
+    _check_modes(modes)
+    records = _records(variant, budget, seeds, split)
+    conditions = benchmark_conditions(root)
+    factor = tracked_search_factor(variant)
+    totals = {}
+    for label in ["own M_t", *modes]:
+        totals[label] = ConditionCounts.zeros()
+        for record in records:
+            folder = results_folder(variant, record, out_root, None, split) if label == "own M_t" else \
+                oracle_folder(variant, record, label, split, out_root)
+            for name, cond in conditions.items():
+                pred = read_result_file(folder / f"{name}.txt", len(cond.exist)).boxes
+                totals[label].add(count_conditions(cond, pred, factor, **options))
+    return totals

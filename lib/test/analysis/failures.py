@@ -17,7 +17,9 @@ holds (distances in image pixels):
 - ``still``: it moved by less than ``still_px``, so ``D_t`` shows no target motion;
 - ``moving``: the rest, the frames where the motion cue can see the target move inside the search region.
 
-A frame *fails* when the tracker's box has IoU below ``iou_threshold`` with the ground truth. A *loss onset* is
+A frame *fails* when the tracker's box has IoU below ``iou_threshold`` with the ground truth; it is *centred* when
+the tracker's box centre lies inside the ground-truth box (the peak found the target, whatever the box's size). A
+*loss onset* is
 the first failed frame of a run of at least ``min_run`` consecutive failed frames in which the target exists (or a
 shorter run that reaches the sequence end), after a success or the first frame; it is counted in the condition of
 that frame, and its length is the number of failed frames in the run.
@@ -155,22 +157,25 @@ class ConditionCounts:
     Attributes:
         frames: (C,) frames in each condition.
         failed: (C,) of them failed.
+        centred: (C,) of them centred (the predicted centre inside the ground-truth box).
         onsets: (C,) loss onsets in each condition.
         loss_frames: (C,) failed frames of the losses that began in each condition.
     """
 
     frames: np.ndarray
     failed: np.ndarray
+    centred: np.ndarray
     onsets: np.ndarray
     loss_frames: np.ndarray
 
     @classmethod
     def zeros(cls) -> "ConditionCounts":
-        return cls(*(np.zeros(len(CONDITIONS), np.int64) for _ in range(4)))
+        return cls(*(np.zeros(len(CONDITIONS), np.int64) for _ in range(5)))
 
     def add(self, other: "ConditionCounts") -> None:
         self.frames += other.frames
         self.failed += other.failed
+        self.centred += other.centred
         self.onsets += other.onsets
         self.loss_frames += other.loss_frames
 
@@ -182,11 +187,14 @@ def count_conditions(cond: FrameConditions, pred: np.ndarray, factor: float, iou
         raise DataError(f"{len(pred)} tracked boxes for a sequence of {len(cond.boxes)} frames")
     labels = classify_frames(cond, pred, factor, still_px, fast_px)
     failed = (box_iou(pred, cond.boxes) < iou_threshold) & cond.exist
+    offset = np.abs(pred[:, :2] + 0.5 * pred[:, 2:] - cond.boxes[:, :2] - 0.5 * cond.boxes[:, 2:])
+    centred = np.all(offset <= 0.5 * cond.boxes[:, 2:], axis=1) & cond.exist
     onsets, lengths = losses(failed, cond.exist, min_run)
     size = len(CONDITIONS)
     scored = labels >= 0
     return ConditionCounts(frames=np.bincount(labels[scored], minlength=size),
                            failed=np.bincount(labels[scored & failed], minlength=size),
+                           centred=np.bincount(labels[scored & centred], minlength=size),
                            onsets=np.bincount(labels[onsets], minlength=size),
                            loss_frames=np.bincount(labels[onsets], weights=lengths, minlength=size).astype(np.int64))
 
@@ -201,16 +209,19 @@ def _mean(total: float, count: float) -> str:
 
 def conditions_table(counts: dict[str, ConditionCounts], runs: dict[str, int]) -> str:
     """Markdown table: per tracker and condition, the share of frames, the failure rate, the share of all failed
-    frames, the loss onsets per run (``runs[name]`` runs summed into ``counts[name]``) and the mean length of the
-    losses that began there, in failed frames."""
+    frames, the share of its frames that are centred, the loss onsets per run (``runs[name]`` runs summed into
+    ``counts[name]``) and the mean length of the losses that began there, in failed frames."""
     lines = ["| tracker | condition | frames % | failed % of its frames | % of all failed frames | "
-             "loss onsets per run | mean loss length (frames) |", "|---|---|---:|---:|---:|---:|---:|"]
+             "centred % of its frames | loss onsets per run | mean loss length (frames) |",
+             "|---|---|---:|---:|---:|---:|---:|---:|"]
     for name, c in counts.items():
         total_frames, total_failed = int(c.frames.sum()), int(c.failed.sum())
         for k, condition in enumerate(CONDITIONS):
             lines.append(f"| {name} | {condition} | {_share(c.frames[k], total_frames)} | "
                          f"{_share(c.failed[k], c.frames[k])} | {_share(c.failed[k], total_failed)} | "
+                         f"{_share(c.centred[k], c.frames[k])} | "
                          f"{c.onsets[k] / runs[name]:.1f} | {_mean(c.loss_frames[k], c.onsets[k])} |")
         lines.append(f"| {name} | all | 100.0 | {_share(total_failed, total_frames)} | 100.0 | "
-                     f"{c.onsets.sum() / runs[name]:.1f} | {_mean(c.loss_frames.sum(), c.onsets.sum())} |")
+                     f"{_share(c.centred.sum(), total_frames)} | {c.onsets.sum() / runs[name]:.1f} | "
+                     f"{_mean(c.loss_frames.sum(), c.onsets.sum())} |")
     return "\n".join(lines) + "\n"
