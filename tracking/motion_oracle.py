@@ -2,7 +2,7 @@
 
     python tracking/motion_oracle.py --study search_factor --variant cmrtrack_fbn_cg_sf6 [--epochs 24 \
         --eval_every 2] [--seeds 0,1,2] [--split test|holdout] [--data data/synth_ir] \
-        [--holdout data/synth_ir_holdout] [--modes visible,oracle] [--still_px 1.0] [--conditions] [--write FILE]
+        [--holdout data/synth_ir_holdout] [--modes visible,oracle] [--conditions] [--write FILE]
 
 A diagnosis that reads the labels while tracking (lib/test/analysis/oracle.py): each run's val-chosen checkpoint
 tracks the split with ``G_t`` in place of its motion map, in every labelled frame (``oracle``) or only where the
@@ -39,8 +39,6 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--data", default=None, help="synthetic benchmark folder (default: env synth_ir_dir)")
     parser.add_argument("--holdout", default=None, help="the held-out benchmark folder of --split holdout")
     parser.add_argument("--modes", default="visible,oracle", help="comma-separated: visible, oracle")
-    parser.add_argument("--still_px", type=float, default=1.0,
-                        help="visible: the target must have moved at least this many pixels")
     parser.add_argument("--conditions", action="store_true", help="also the table per frame condition")
     parser.add_argument("--write", default=None, help="also write the printed table to this markdown file")
     return parser.parse_args()
@@ -53,15 +51,13 @@ def main() -> int:
     if variant is None or variant.script != "cmrtrack":
         raise ConfigError(f"--variant: {args.variant!r} is not a cmrtrack row of study {args.study!r} "
                           f"({', '.join(name for name, row in rows.items() if row.script == 'cmrtrack')})")
-    if args.still_px < 0:
-        raise ConfigError(f"--still_px must be >= 0, got {args.still_px}")
     if args.split == "holdout" and not args.holdout:
         raise ConfigError("--split holdout: needs --holdout DIR (the folder of that benchmark)")
     root = Path(args.holdout if args.split == "holdout" else args.data or env_settings().synth_ir_dir).resolve()
     check_crossover_model(root, SPLIT_CROSSOVER[args.split])
     modes = [mode for mode in args.modes.split(",") if mode]
     budget, seeds, out_root = budget_from_args(args), parse_seeds(args.seeds), Path(args.out).resolve()
-    report = oracle_table(variant, budget, seeds, args.split, root, out_root, modes, args.still_px) + "\n"
+    report = oracle_table(variant, budget, seeds, args.split, root, out_root, modes) + "\n"
     if args.conditions:
         counts = oracle_conditions(variant, budget, seeds, args.split, root, out_root, modes)
         report += "\n" + conditions_table(counts, {label: len(seeds) for label in counts})

@@ -45,11 +45,21 @@ def row_condition_counts(variant: Variant, budget: Budget, rule: DecodingRule | 
         raise ConfigError(f"{variant.name}: no record with this budget for seed "
                           f"{', '.join(map(str, missing)) if missing else 'any'}")
     used = sorted(set(seeds) if seeds else set(records))
-    factor = tracked_search_factor(variant)
+    folders = [results_folder(variant, records[seed], out_root, rule, split) for seed in used]
+    return used, folder_condition_counts(folders, conditions, tracked_search_factor(variant), **options)
+
+
+def folder_condition_counts(folders: Sequence[Path], conditions: dict[str, FrameConditions], factor: float,
+                            **options: float) -> ConditionCounts:
+    """The condition counts of every sequence of ``conditions`` summed over the result ``folders`` (one per run),
+    tracked with search factor ``factor``; ``options`` go to :func:`count_conditions`.
+
+    Raises:
+        DataError: a result file is missing or malformed.
+    """
     total = ConditionCounts.zeros()
-    for seed in used:
-        folder = results_folder(variant, records[seed], out_root, rule, split)
+    for folder in folders:
         for name, cond in conditions.items():
             pred = read_result_file(folder / f"{name}.txt", len(cond.exist)).boxes
             total.add(count_conditions(cond, pred, factor, **options))
-    return used, total
+    return total

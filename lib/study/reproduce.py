@@ -214,7 +214,8 @@ def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, ou
     val, val_count = _val_curve(run, budget, data_root, 0, threads)
     chosen = _best_epoch(val)
     test_sequences = load_split("synth_ir_test", data_root)
-    test = score_results(test_sequences, track(run, "synth_ir_test", test_sequences, chosen, threads=threads), variant.name)
+    test = score_results(test_sequences, track(run, "synth_ir_test", test_sequences, chosen, threads=threads),
+                         variant.name)
     record = {
         "variant": asdict(variant), "seed": seed, "budget": asdict(budget),
         "cfg_options": list(run.cfg_options), "val_auc": {str(e): v for e, v in val.items()},

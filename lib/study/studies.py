@@ -91,7 +91,6 @@ CENTRED_SF6_ROWS = (SEARCH_FACTOR_6_ROWS[0], _search_factor_6(_centred_grid(NO_C
                     _search_factor_6(_centred_grid(_factual_norm(CMRTRACK))))
 
 
-
 def _sharp_softargmax(variant: Variant) -> Variant:
     """``variant`` with the soft-argmax temperature 0.1 behind the reliability input ``d_sm`` instead of 1."""
     return _add_option(variant, "MODEL.CMR.SOFTARGMAX_TEMPERATURE=0.1", "_t01", ", soft-argmax T 0.1")

@@ -74,11 +74,14 @@ class CMRTrack(OSTrack):
         """
         if (history is None) == (diff is None):
             raise ValueError("CMRTrack.forward: give exactly one of history and diff")
+        if motion is not None and history_counterfactual is not None:
+            raise ValueError("CMRTrack.forward: a given motion map has no counterfactual partner")
+        grid = (search.shape[0], 1, self.feat_sz_s, self.feat_sz_s)
+        if motion is not None and tuple(motion.shape) != grid:
+            raise ValueError(f"CMRTrack.forward: a given motion map must be {grid}, got {tuple(motion.shape)}")
         feat = self.forward_backbone(template, search)
         if diff is None:
             diff = self.difference(search, history)
-        if motion is not None and history_counterfactual is not None:
-            raise ValueError("CMRTrack.forward: a given motion map has no counterfactual partner")
         if history_counterfactual is None:
             motion, motion_cf = (self.motion(diff) if motion is None else motion), None
         else:
