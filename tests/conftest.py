@@ -7,6 +7,7 @@ It is deliberately simple; the realistic generator lives in ``lib/synthetic``.
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -84,6 +85,15 @@ def write_fake_results(folder: Path, seqs: list, shift: float) -> Path:
         write_json(folder / f"{seq.name}.txt", res)
         (folder / f"{seq.name}_time.txt").write_text("\n".join(["0.01"] * seq.num_frames))
     return folder
+
+
+def assert_refused_in_one_line(script: str, args: list[str], message: str) -> None:
+    """``tracking/<script>`` with ``args`` exits non-zero, prints nothing on stdout and one stderr line with
+    ``message``."""
+    done = subprocess.run([sys.executable, str(ROOT / "tracking" / script), *args], capture_output=True, text=True,
+                          cwd=ROOT, timeout=120)
+    assert done.returncode != 0 and done.stdout == ""
+    assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1
 
 
 @pytest.fixture(scope="session")

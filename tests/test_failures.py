@@ -3,15 +3,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import write_fake_results
-from lib.registry import REPO_ROOT
+from conftest import assert_refused_in_one_line, write_fake_results
 from lib.study import reproduce
 from lib.study.failures import benchmark_conditions, row_condition_counts, tracked_search_factor
 from lib.study.reproduce import Budget, record_path, results_folder
@@ -172,7 +169,4 @@ def test_a_rows_counts_sum_over_its_recorded_runs(synth_root: Path, tmp_path: Pa
      "no synth_config.json, so not a benchmark with 'invert' crossovers"),
     (["--variants", "ostrack_sf6", "--still_px", "30"], "0 <= --still_px < --fast_px")])
 def test_the_command_refuses_bad_options_with_one_line(options: list[str], message: str) -> None:
-    done = subprocess.run([sys.executable, str(REPO_ROOT / "tracking" / "failure_analysis.py"), "--study",
-                           "search_factor", *options], capture_output=True, text=True, cwd=REPO_ROOT, timeout=120)
-    assert done.returncode != 0 and done.stdout == ""
-    assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert_refused_in_one_line("failure_analysis.py", ["--study", "search_factor", *options], message)

@@ -3,16 +3,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
-from conftest import write_fake_results
-from lib.registry import REPO_ROOT, get_script
+from conftest import assert_refused_in_one_line, write_fake_results
+from lib.registry import get_script
 from lib.study import oracle as study_oracle
 from lib.study import reproduce
 from lib.study.failures import benchmark_conditions
@@ -157,7 +155,4 @@ def test_a_rows_table_tracks_each_mode_once_beside_the_records_own_auc(synth_roo
     (["--variant", "ostrack_sf6"], "--variant: 'ostrack_sf6' is not a cmrtrack row of study 'search_factor'"),
     (["--variant", "cmrtrack_fbn_cg_sf6", "--split", "holdout"], "--split holdout: needs --holdout DIR")])
 def test_the_command_refuses_bad_options_with_one_line(options: list[str], message: str) -> None:
-    done = subprocess.run([sys.executable, str(REPO_ROOT / "tracking" / "motion_oracle.py"), "--study",
-                           "search_factor", *options], capture_output=True, text=True, cwd=REPO_ROOT, timeout=120)
-    assert done.returncode != 0 and done.stdout == ""
-    assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert_refused_in_one_line("motion_oracle.py", ["--study", "search_factor", *options], message)
