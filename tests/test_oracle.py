@@ -136,8 +136,9 @@ def test_a_rows_table_tracks_each_mode_once_beside_the_records_own_auc(synth_roo
         assert oracle_table(variant, budget, [0], "test", synth_root, out, ["oracle", "visible"]) == table
     write_fake_results(results_folder(variant, record, out, None, "test"), sequences, 0.0)
     write_fake_results(oracle_folder(variant, record, "visible", "test", out), sequences, 400.0)
-    counts = oracle_conditions(variant, budget, [0], "test", synth_root, out, ["visible"])
-    frames = sum(int(cond.exist[1:].sum()) for cond in benchmark_conditions(synth_root).values())
+    conditions = benchmark_conditions(synth_root)
+    counts = oracle_conditions(variant, budget, [0], "test", conditions, out, ["visible"])
+    frames = sum(int(cond.exist[1:].sum()) for cond in conditions.values())
     assert list(counts) == ["own M_t", "visible"]
     assert counts["own M_t"].centred.sum() == frames and counts["own M_t"].failed.sum() == 0
     assert counts["visible"].centred.sum() == 0 and counts["visible"].failed.sum() == frames

@@ -18,6 +18,7 @@ import _init_paths  # noqa: F401
 
 from lib.registry import REPO_ROOT
 from lib.study.cli import add_budget_arguments, budget_from_args
+from lib.study.failures import benchmark_conditions
 from lib.study.oracle import oracle_conditions, oracle_table
 from lib.study.pipeline import check_crossover_model
 from lib.study.reproduce import SPLIT_CROSSOVER, parse_seeds
@@ -57,9 +58,10 @@ def main() -> int:
     check_crossover_model(root, SPLIT_CROSSOVER[args.split])
     modes = [mode for mode in args.modes.split(",") if mode]
     budget, seeds, out_root = budget_from_args(args), parse_seeds(args.seeds), Path(args.out).resolve()
-    report = oracle_table(variant, budget, seeds, args.split, root, out_root, modes) + "\n"
+    conditions = benchmark_conditions(root)
+    report = oracle_table(variant, budget, seeds, args.split, root, out_root, modes, conditions) + "\n"
     if args.conditions:
-        counts = oracle_conditions(variant, budget, seeds, args.split, root, out_root, modes)
+        counts = oracle_conditions(variant, budget, seeds, args.split, conditions, out_root, modes)
         report += "\n" + conditions_table(counts, {label: len(seeds) for label in counts})
     if args.write:
         atomic_write_text(args.write, report)

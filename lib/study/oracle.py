@@ -94,16 +94,17 @@ def _cell(value: float, own: float) -> str:
 
 
 def oracle_table(variant: Variant, budget: Budget, seeds: Sequence[int], split: str, root: Path, out_root: Path,
-                 modes: Sequence[str]) -> str:
+                 modes: Sequence[str], conditions: dict[str, FrameConditions] | None = None) -> str:
     """Markdown table: per seed (and their mean) the AUC and P of the run's own ``M_t`` (its record) and of each
-    mode, with the differences to the own ones in brackets. Tracks what is not tracked yet.
+    mode, with the differences to the own ones in brackets. Tracks what is not tracked yet. ``conditions``: the
+    :func:`benchmark_conditions` of ``root``, simulated here when None.
 
     Raises:
         ConfigError: a seed without a record with ``budget``, a record without ``split`` scores, an unknown mode.
     """
     _check_modes(modes)
     records = _records(variant, budget, seeds, split)
-    conditions = benchmark_conditions(root)
+    conditions = benchmark_conditions(root) if conditions is None else conditions
     scores = {"own": [record[split] for record in records]}
     for mode in modes:
         scores[mode] = [track_oracle(variant, record, mode, split, root, out_root, conditions) for record in records]
@@ -119,17 +120,18 @@ def oracle_table(variant: Variant, budget: Budget, seeds: Sequence[int], split: 
     return markdown_table(header, rows)
 
 
-def oracle_conditions(variant: Variant, budget: Budget, seeds: Sequence[int], split: str, root: Path,
-                      out_root: Path, modes: Sequence[str], **options: float) -> dict[str, ConditionCounts]:
-    """:class:`ConditionCounts` per tracking (``"own M_t"`` and each mode) summed over the ``seeds``' runs, from the
-    result files that :func:`oracle_table` left; ``options`` go to :func:`count_conditions`.
+def oracle_conditions(variant: Variant, budget: Budget, seeds: Sequence[int], split: str,
+                      conditions: dict[str, FrameConditions], out_root: Path, modes: Sequence[str],
+                      **options: float) -> dict[str, ConditionCounts]:
+    """:class:`ConditionCounts` per tracking (``"own M_t"`` and each mode) summed over the ``seeds``' runs on the
+    sequences of ``conditions`` (:func:`benchmark_conditions` of the split's benchmark), from the result files that
+    :func:`oracle_table` left; ``options`` go to :func:`count_conditions`.
 
     Raises:
         ConfigError: as :func:`oracle_table`; DataError: a result file is missing or malformed.
     """
     _check_modes(modes)
     records = _records(variant, budget, seeds, split)
-    conditions = benchmark_conditions(root)
     factor = tracked_search_factor(variant)
     folders = {"own M_t": [results_folder(variant, record, out_root, None, split) for record in records]}
     folders.update({mode: [oracle_folder(variant, record, mode, split, out_root) for record in records]
