@@ -7,12 +7,11 @@ from typing import Sequence
 
 from lib.registry import get_script
 from lib.study.pipeline import load_split
-from lib.study.reproduce import Budget, DecodingRule, ScoredSplit, load_records, results_folder
+from lib.study.reproduce import Budget, DecodingRule, ScoredSplit, records_of_seeds, results_folder
 from lib.study.studies import Variant
 from lib.test.analysis.failures import (ConditionCounts, FrameConditions, conditions_from_simulation,
                                         count_conditions, simulate_benchmark_sequence)
 from lib.test.analysis.results_io import read_result_file
-from lib.utils.errors import ConfigError
 
 
 def benchmark_conditions(root: Path) -> dict[str, FrameConditions]:
@@ -39,14 +38,9 @@ def row_condition_counts(variant: Variant, budget: Budget, rule: DecodingRule | 
             :func:`results_folder`.
         DataError: a result file is missing or malformed.
     """
-    records = {record["seed"]: record for record in load_records(variant, budget)}
-    missing = sorted(set(seeds) - set(records))
-    if missing or not records:
-        raise ConfigError(f"{variant.name}: no record with this budget for seed "
-                          f"{', '.join(map(str, missing)) if missing else 'any'}")
-    used = sorted(set(seeds) if seeds else set(records))
-    folders = [results_folder(variant, records[seed], out_root, rule, split) for seed in used]
-    return used, folder_condition_counts(folders, conditions, tracked_search_factor(variant), **options)
+    records = records_of_seeds(variant, budget, seeds)
+    folders = [results_folder(variant, record, out_root, rule, split) for record in records.values()]
+    return list(records), folder_condition_counts(folders, conditions, tracked_search_factor(variant), **options)
 
 
 def folder_condition_counts(folders: Sequence[Path], conditions: dict[str, FrameConditions], factor: float,

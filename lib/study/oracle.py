@@ -16,8 +16,8 @@ import numpy as np
 
 from lib.study.failures import benchmark_conditions, folder_condition_counts, tracked_search_factor
 from lib.study.pipeline import load_split
-from lib.study.reproduce import (SPLIT_NAMES, Budget, load_records, record_path, require_checkpoint, results_folder,
-                                 score_results, study_run)
+from lib.study.reproduce import (SPLIT_NAMES, Budget, record_path, records_of_seeds, require_checkpoint,
+                                 results_folder, score_results, study_run)
 from lib.study.studies import Variant
 from lib.test.analysis.failures import ConditionCounts, FrameConditions
 from lib.test.analysis.oracle import ORACLE_MODES, OracleMotionTracker, shown_frames
@@ -68,19 +68,15 @@ def track_oracle(variant: Variant, record: dict[str, Any], mode: str, split: str
 
 
 def _records(variant: Variant, budget: Budget, seeds: Sequence[int], split: str) -> list[dict[str, Any]]:
-    """The records of ``seeds``; ConfigError for a split other than :data:`ORACLE_SPLITS`, a seed without a record,
+    """The records of ``seeds`` (every recorded seed when none is given); ConfigError for a split other than :data:`ORACLE_SPLITS`, a seed without a record,
     or a record without ``split`` scores."""
     if split not in ORACLE_SPLITS:
         raise ConfigError(f"split must be one of {', '.join(ORACLE_SPLITS)}, got {split!r}")
-    records = {record["seed"]: record for record in load_records(variant, budget)}
-    missing = [seed for seed in seeds if seed not in records]
-    if missing or not seeds:
-        raise ConfigError(f"{variant.name}: no record with this budget for seed "
-                          f"{', '.join(map(str, missing)) if missing else 'any'}")
-    for seed in seeds:
-        if split not in records[seed]:
+    records = records_of_seeds(variant, budget, seeds)
+    for seed, record in records.items():
+        if split not in record:
             raise ConfigError(f"{record_path(variant, seed, budget)}: no {SPLIT_NAMES[split]} scores")
-    return [records[seed] for seed in seeds]
+    return list(records.values())
 
 
 def _check_modes(modes: Sequence[str]) -> None:

@@ -396,6 +396,20 @@ def load_records(variant: Variant, budget: Budget = Budget()) -> list[dict[str, 
     return sorted(records, key=lambda r: r["seed"])
 
 
+def records_of_seeds(variant: Variant, budget: Budget, seeds: Sequence[int] = ()) -> dict[int, dict[str, Any]]:
+    """``{seed: record}`` of ``seeds`` (every recorded seed when none is given), in seed order.
+
+    Raises:
+        ConfigError: a requested seed has no record with ``budget``, or ``variant`` has none at all.
+    """
+    records = {record["seed"]: record for record in load_records(variant, budget)}
+    missing = sorted(set(seeds) - set(records))
+    if missing or not records:
+        raise ConfigError(f"{variant.name}: no record with this budget for seed "
+                          f"{', '.join(map(str, missing)) if missing else 'any'}")
+    return {seed: records[seed] for seed in sorted(set(seeds) if seeds else set(records))}
+
+
 def _mean_std(values: list[float]) -> str:
     if not values:
         return "-"
