@@ -68,8 +68,8 @@ def track_oracle(variant: Variant, record: dict[str, Any], mode: str, split: str
 
 
 def _records(variant: Variant, budget: Budget, seeds: Sequence[int], split: str) -> list[dict[str, Any]]:
-    """The records of ``seeds`` (every recorded seed when none is given); ConfigError for a split other than :data:`ORACLE_SPLITS`, a seed without a record,
-    or a record without ``split`` scores."""
+    """The records of ``seeds`` (every recorded seed when none is given); ConfigError for a split other than
+    :data:`ORACLE_SPLITS`, a seed without a record, or a record without ``split`` scores."""
     if split not in ORACLE_SPLITS:
         raise ConfigError(f"split must be one of {', '.join(ORACLE_SPLITS)}, got {split!r}")
     records = records_of_seeds(variant, budget, seeds)
