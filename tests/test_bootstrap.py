@@ -3,15 +3,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import write_fake_results, write_tiny_dataset
-from lib.registry import REPO_ROOT
+from conftest import assert_refused_in_one_line, write_fake_results, write_tiny_dataset
 from lib.study import reproduce
 from lib.study.bootstrap import (best_of_two, bootstrap_table, oracle_table, paired_differences, paired_sequence_aucs,
                                  parse_attribute)
@@ -236,7 +233,4 @@ def test_a_folder_that_does_not_give_its_records_score_or_a_missing_seed_is_refu
     (["--variant", "cmrtrack", "--holdout_invert", "no_such_folder"],
      "no synth_config.json, so not a benchmark with 'invert' crossovers")])
 def test_the_command_refuses_bad_options_with_one_line(options: list[str], message: str) -> None:
-    done = subprocess.run([sys.executable, str(REPO_ROOT / "tracking" / "study_bootstrap.py"), "--study", "main",
-                           *options], capture_output=True, text=True, cwd=REPO_ROOT, timeout=120)
-    assert done.returncode != 0 and done.stdout == ""
-    assert done.stderr.strip().count("\n") == 0 and message in done.stderr
+    assert_refused_in_one_line("study_bootstrap.py", ["--study", "main", *options], message)
