@@ -11,7 +11,8 @@ import pytest
 
 from lib.registry import REPO_ROOT
 from lib.study import reproduce
-from lib.study.bar import BarCheck, bar_table, check_bar, paired_gap, plateau_gain
+from lib.study.bar import BarCheck, bar_table, budget_table, check_bar, paired_gap, plateau_gain
+from lib.study.cli import parse_budget
 from lib.study.reproduce import DECODING_RULES, Budget, parse_rules, record_path
 from lib.study.studies import BAR_ROWS, Variant
 from lib.utils.errors import ConfigError
@@ -39,12 +40,12 @@ def test_paired_gap_uses_only_common_seeds() -> None:
 
 
 def _write(variant: Variant, seed: int, test: float, holdout: float, val_auc: dict[str, float],
-           rules: dict | None = None) -> None:
-    record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(Budget()),
+           rules: dict | None = None, budget: Budget = Budget()) -> None:
+    record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(budget),
               "chosen_epoch": 12, "val_auc": val_auc, "test": {"auc": test}, "holdout": {"auc": holdout}}
     if rules:
         record["rules"] = rules
-    path = record_path(variant, seed)
+    path = record_path(variant, seed, budget)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record))
 
@@ -140,6 +141,34 @@ def test_the_table_lists_every_setting_with_records_and_the_failed_conditions(re
         bar_table(Budget(epochs=24))
 
 
+def test_the_budget_table_pairs_each_budget_with_the_one_before(records: Path) -> None:
+    baseline, ablation, _ = ROWS
+    longer = Budget(epochs=24)
+    for seed in (0, 1, 3):  # seed 3 only at 24 epochs: in the mean, not in the paired gain
+        curve = {"large_val_auc": {"24": 70.0 + seed}}
+        last = {"test": {"auc": 64.0 + seed}, "holdout": {"auc": 55.0}}
+        _write(baseline, seed, 0.0, 0.0, FLAT, {"large_val": curve, "last_epoch": last}, longer)
+    lines = budget_table([baseline, ablation], [Budget(), longer, Budget(epochs=36)]).splitlines()[2:]
+    assert len(lines) == 3  # the baseline at 12 and 24 epochs, the ablation at 12; nothing at 36
+    cells = [cell.strip() for cell in lines[1].strip("|").split("|")]
+    assert cells[1:3] == ["24 x 2048", "0,1,3"]
+    assert cells[3:5] == ["71.3 (3 seeds)", "- (no common seed)"]  # no larger val curve at 12 epochs
+    assert cells[5:7] == ["65.3 (3 seeds)", "+4.5 (2 seeds)"]  # last_epoch at 12: 60 (seeds 0, 1); 64 and 65
+    assert cells[7:] == ["55.0 (3 seeds)", "- (no common seed)"]  # held-out not scored with last_epoch at 12
+    assert [cell.strip() for cell in lines[0].strip("|").split("|")][3:7] == ["-", "-", "60.0 (2 seeds)", "-"]
+    with pytest.raises(ConfigError, match="at least two budgets"):
+        budget_table([baseline], [Budget()])
+    with pytest.raises(ConfigError, match="no variant of the bar has a record"):
+        budget_table([baseline], [Budget(epochs=36), Budget(epochs=48)])
+
+
+def test_parse_budget_reads_the_record_suffix_and_refuses_other_text() -> None:
+    assert parse_budget("24x2048v2") == Budget(24, 2048, 2)
+    for text in ("24x2048", "24x2048v2x", "ax2048v2", "0x2048v2"):
+        with pytest.raises(ConfigError, match=f"budget '{text}'"):
+            parse_budget(text)
+
+
 def test_parse_rules_maps_names_and_refuses_unknown_ones() -> None:
     assert parse_rules("default, last_epoch,,") == [None, LAST]
     with pytest.raises(ConfigError, match="unknown rule 'best'"):
@@ -150,7 +179,8 @@ def test_parse_rules_maps_names_and_refuses_unknown_ones() -> None:
 
 def test_the_cli_fails_with_one_line_on_bad_options() -> None:
     for options, message in ((["--epochs", "7"], "7 epochs"), (["--min_seeds", "0"], "--min_seeds"),
-                             (["--rules", "default,best"], "unknown rule 'best'")):
+                             (["--rules", "default,best"], "unknown rule 'best'"),
+                             (["--budgets", "24x2048v2,36x"], "budget '36x'")):
         proc = subprocess.run([sys.executable, "tracking/study_bar.py", *options], cwd=REPO_ROOT,
                               capture_output=True, text=True)
         assert proc.returncode == 2 and proc.stderr.strip().count("\n") == 0 and message in proc.stderr

@@ -3,18 +3,23 @@ above ``no_counterfactual``, both above the baseline, the baseline's val AUC at 
 
     python tracking/study_bar.py [--epochs 24 --eval_every 2] [--rules default,large_val,last_epoch]
         [--margin 5] [--min_seeds 3] [--tolerance 1]
+    python tracking/study_bar.py --budgets 12x2048v2,24x2048v2,36x2048v2
+
 
 Reads only ``docs/results/runs/*.json``, so it runs on a fresh clone. Prints the baseline's plateau gains per
 setting (search factor 4 and 6) and, per setting, checkpoint rule and split, the paired ΔAUC of the three rows
 and the conditions that fail (lib/study/bar.py). The bar names the test split; the held-out rows are shown beside.
+With ``--budgets`` it prints instead, for every row of the bar, the last checkpoints' AUC per budget and the paired
+gain over the budget before it: whether a larger budget still helps.
 """
 import argparse
 
 import _init_paths  # noqa: F401
 
-from lib.study.bar import bar_table
-from lib.study.cli import add_budget_arguments, add_rules_argument, budget_from_args
+from lib.study.bar import bar_table, budget_table
+from lib.study.cli import add_budget_arguments, add_rules_argument, budget_from_args, parse_budget
 from lib.study.reproduce import parse_rules
+from lib.study.studies import BAR_ROWS
 from lib.utils.errors import ConfigError, run_cli
 
 
@@ -26,6 +31,9 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--min_seeds", type=int, default=3, help="seeds the margin must be a mean over")
     parser.add_argument("--tolerance", type=float, default=1.0,
                         help="largest val AUC gain of the last third of the evaluations that counts as a plateau")
+    parser.add_argument("--budgets", default="",
+                        help="comma-separated budgets <epochs>x<samples>v<eval_every>, e.g. 24x2048v2,36x2048v2: "
+                             "compare the rows' last checkpoints across them instead")
     return parser.parse_args()
 
 
@@ -34,6 +42,11 @@ def main() -> int:
     if args.min_seeds < 1 or args.tolerance < 0 or args.margin < 0:
         raise ConfigError(f"--min_seeds must be >= 1, --tolerance and --margin >= 0, got {args.min_seeds}, "
                           f"{args.tolerance} and {args.margin}")
+    if args.budgets:
+        variants = {variant.name: variant for rows in BAR_ROWS.values() for variant in rows}
+        budgets = [parse_budget(item.strip()) for item in args.budgets.split(",") if item.strip()]
+        print(budget_table(list(variants.values()), budgets))
+        return 0
     rules = parse_rules(args.rules)
     budget = budget_from_args(args)
     print(bar_table(budget, rules, args.margin, args.min_seeds, args.tolerance))

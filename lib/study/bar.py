@@ -12,14 +12,19 @@ its evaluations (``len // 3``, at least one) may exceed the best one before them
 Where every baseline record was also tracked on the larger val benchmark (the ``large_val`` rule), those curves
 decide, since the study's 8 val sequences move by several points between neighbouring checkpoints; the study's
 own curves are reported beside them.
+
+Each run's cosine schedule is scaled to its budget, so a curve's last third is always its low-rate end.
+:func:`budget_table` therefore also compares budgets with each other: the AUC of each row's last checkpoint per
+budget, paired by seed with the budget before it (a view beside the bar, not one of its conditions).
 """
 from __future__ import annotations
 
+import statistics
 from dataclasses import dataclass
 from typing import Any, Sequence
 
 from lib.study.reproduce import (DEFAULT_RULE_LABEL, Budget, DecodingRule, PairedGap, aucs_by_split,
-                                 large_val_curve, load_records, paired_gap, record_path)
+                                 large_val_curve, load_records, paired_gap, record_path, rule_aucs)
 from lib.study.studies import BAR_ROWS, Variant
 from lib.test.analysis.report import markdown_table
 from lib.utils.errors import ConfigError
@@ -176,3 +181,58 @@ def bar_table(budget: Budget, rules: Sequence[DecodingRule | None] = (None,), ma
     header = ["setting", "checkpoint and decoding", "split", "CMRTrack - baseline", "CMRTrack - w/o cf",
               "w/o cf - baseline", "bar met"]
     return "\n\n".join([markdown_table(plateau_header, plateaus), markdown_table(header, table)])
+
+
+END_SPLITS = {"large_val": "larger val benchmark", "test": "test split", "holdout": "held-out set"}
+
+
+def last_checkpoint_aucs(record: dict[str, Any]) -> dict[str, float]:
+    """AUC of ``record``'s last checkpoint per split of :data:`END_SPLITS`, where it was scored: the larger val
+    benchmark's curve at the last epoch, and the ``last_epoch`` rule's test and held-out scores."""
+    aucs = {split: auc for split, auc in rule_aucs(record, "last_epoch").items() if split in END_SPLITS}
+    curve = large_val_curve(record)
+    last = str(record["budget"]["epochs"])
+    if curve is not None and last in curve:
+        aucs["large_val"] = curve[last]
+    return aucs
+
+
+def _mean_cell(aucs: dict[int, float]) -> str:
+    if not aucs:
+        return "-"
+    return f"{statistics.mean(aucs.values()):.1f} ({len(aucs)} seed{'' if len(aucs) == 1 else 's'})"
+
+
+def budget_table(variants: Sequence[Variant], budgets: Sequence[Budget]) -> str:
+    """Markdown table: per variant and budget (in the order given) with records, the mean AUC of the last
+    checkpoints on each split of :data:`END_SPLITS` and its paired gain over the variant's previous budget
+    with records.
+
+    Raises:
+        ConfigError: fewer than two budgets, or no variant with a record of any of them.
+    """
+    if len(budgets) < 2:
+        raise ConfigError(f"--budgets: give at least two budgets to compare, got {len(budgets)}")
+    rows = []
+    for variant in variants:
+        previous: dict[str, dict[int, float]] | None = None
+        for budget in budgets:
+            records = load_records(variant, budget)
+            if not records:
+                continue
+            aucs: dict[str, dict[int, float]] = {split: {} for split in END_SPLITS}
+            for record in records:
+                for split, auc in last_checkpoint_aucs(record).items():
+                    aucs[split][record["seed"]] = auc
+            cells = [cell for split in END_SPLITS for cell in
+                     (_mean_cell(aucs[split]), "-" if previous is None else str(paired_gap(aucs[split],
+                                                                                          previous[split])))]
+            rows.append([variant.label, f"{budget.epochs} x {budget.samples_per_epoch}",
+                         ",".join(str(record["seed"]) for record in records), *cells])
+            previous = aucs
+    if not rows:
+        raise ConfigError("--budgets: no variant of the bar has a record of any of these budgets")
+    header = ["variant", "budget (epochs x samples)", "seeds"]
+    for label in END_SPLITS.values():
+        header += [f"{label}, last checkpoint", "gain over the previous budget"]
+    return markdown_table(header, rows)

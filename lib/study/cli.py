@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from lib.study.reproduce import DECODING_RULES, Budget
+from lib.utils.errors import ConfigError
 
 
 def add_budget_arguments(parser: argparse.ArgumentParser) -> None:
@@ -17,6 +18,23 @@ def add_budget_arguments(parser: argparse.ArgumentParser) -> None:
 
 def budget_from_args(args: argparse.Namespace) -> Budget:
     return Budget(args.epochs, args.samples_per_epoch, args.eval_every)
+
+
+def parse_budget(text: str) -> Budget:
+    """``"24x2048v2"`` (a record's budget suffix without the underscores) -> ``Budget(24, 2048, 2)``.
+
+    Raises:
+        ConfigError: ``text`` is not of that form or a number is below 1.
+    """
+    try:
+        epochs, rest = text.split("x")
+        samples, every = rest.split("v")
+        budget = Budget(int(epochs), int(samples), int(every))
+    except ValueError as err:
+        raise ConfigError(f"budget {text!r}: expected <epochs>x<samples>v<eval_every>, e.g. 24x2048v2") from err
+    if min(budget.epochs, budget.samples_per_epoch, budget.eval_every) < 1:
+        raise ConfigError(f"budget {text!r}: epochs, samples and eval_every must be >= 1")
+    return budget
 
 
 def add_rules_argument(parser: argparse.ArgumentParser) -> None:
