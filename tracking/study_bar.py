@@ -5,7 +5,6 @@ above ``no_counterfactual``, both above the baseline, the baseline's val AUC at 
         [--margin 5] [--min_seeds 3] [--tolerance 1]
     python tracking/study_bar.py --budgets 12x2048v2,24x2048v2,36x2048v2
 
-
 Reads only ``docs/results/runs/*.json``, so it runs on a fresh clone. Prints the baseline's plateau gains per
 setting (search factor 4 and 6) and, per setting, checkpoint rule and split, the paired ΔAUC of the three rows
 and the conditions that fail (lib/study/bar.py). The bar names the test split; the held-out rows are shown beside.

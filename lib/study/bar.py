@@ -24,7 +24,8 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 from lib.study.reproduce import (DEFAULT_RULE_LABEL, Budget, DecodingRule, PairedGap, aucs_by_split,
-                                 large_val_curve, load_records, paired_gap, record_path, rule_aucs)
+                                 large_val_curve, load_records, paired_gap, record_path, rule_aucs,
+                                 seed_count)
 from lib.study.studies import BAR_ROWS, Variant
 from lib.test.analysis.report import markdown_table
 from lib.utils.errors import ConfigError
@@ -200,7 +201,7 @@ def last_checkpoint_aucs(record: dict[str, Any]) -> dict[str, float]:
 def _mean_cell(aucs: dict[int, float]) -> str:
     if not aucs:
         return "-"
-    return f"{statistics.mean(aucs.values()):.1f} ({len(aucs)} seed{'' if len(aucs) == 1 else 's'})"
+    return f"{statistics.mean(aucs.values()):.1f} ({seed_count(len(aucs))})"
 
 
 def budget_table(variants: Sequence[Variant], budgets: Sequence[Budget]) -> str:

@@ -418,6 +418,11 @@ def _mean_std(values: list[float]) -> str:
     return f"{statistics.mean(values):.1f} ± {statistics.stdev(values):.1f}"
 
 
+def seed_count(count: int) -> str:
+    """``"1 seed"``, ``"3 seeds"``: how many seeds a mean is over, as the tables write it."""
+    return f"{count} seed{'' if count == 1 else 's'}"
+
+
 @dataclass(frozen=True)
 class PairedGap:
     """Mean over ``seeds`` of (AUC of one row - AUC of another) in AUC points, both scored on one split with one
@@ -437,7 +442,7 @@ class PairedGap:
     def __str__(self) -> str:
         if self.mean is None:
             return "- (no common seed)"
-        return f"{self.mean:+.1f} ({len(self.seeds)} seed{'' if len(self.seeds) == 1 else 's'})"
+        return f"{self.mean:+.1f} ({seed_count(len(self.seeds))})"
 
 
 def paired_gap(row: dict[int, float], reference: dict[int, float]) -> PairedGap:
