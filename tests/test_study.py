@@ -99,6 +99,27 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
         score_holdout(variant, 0, TINY, holdout, study_env / "out")
 
 
+def test_jobs_train_runs_at_once_in_processes_of_their_own(study_env: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    baseline = STUDIES["main"][0]
+    good = type(baseline)(**{**baseline.__dict__, "cfg_options": TINY_OPTIONS})
+    bad = type(baseline)(**{**baseline.__dict__, "name": "broken", "cfg_options": ("TRAIN.NO_SUCH_KEY=1",)})
+    monkeypatch.setitem(STUDIES, "main", (good, bad))
+    data = study_env / "data" / "synth_ir"
+    with pytest.raises(ConfigError, match="TRAIN.NO_SUCH_KEY"):
+        run_study("main", [0], TINY, data, study_env / "out", jobs=2)
+    record = json.loads(record_path(good, 0, TINY).read_text())  # the run in progress was let finish
+    assert record["torch_threads"] == reproduce.job_threads(2) and record["sequences"] == {"val": 1, "test": 1}
+    assert not record_path(bad, 0, TINY).exists()
+    monkeypatch.setitem(STUDIES, "main", (good, type(good)(**{**good.__dict__, "name": "again"})))
+    run_study("main", [0, 1], TINY, data, study_env / "out", only=("again",), jobs=2)
+    again = [json.loads(record_path(STUDIES["main"][1], seed, TINY).read_text()) for seed in (0, 1)]
+    assert [r["seed"] for r in again] == [0, 1]
+    assert again[0]["val_auc"] == record["val_auc"] and again[0]["test"]["auc"] == record["test"]["auc"]
+    assert (study_env / "results" / "main__2x32v1.md").is_file()
+    with pytest.raises(ConfigError, match="--jobs must be at least 1, got 0"):
+        run_study("main", [0], TINY, data, study_env / "out", jobs=0)
+
+
 def test_a_held_out_set_of_the_other_crossover_model_is_refused(tmp_path: Path) -> None:
     root = tmp_path / "synth_ir_holdout"
     generate_dataset(root, 1, [("test", 1)], FrameRange(3, 3), progress=False)

@@ -4,6 +4,7 @@
         [--epochs 24 --samples_per_epoch 2048 --eval_every 4] [--out output/study] [--tables_only]
         [--holdout data/synth_ir_holdout] [--rules no_window,window_on_appearance]
         [--large_val data/synth_ir_val40 --rules large_val] [--holdout_invert data/synth_ir_holdout_invert]
+        [--jobs 2 --threads 1]
 
 Generates the synthetic benchmark if needed, trains every missing (variant, seed) run, chooses its epoch on the
 val split, scores the test split, writes ``docs/results/runs/<variant>__seed<k>.json`` and regenerates
@@ -15,6 +16,8 @@ with ``--holdout``, the held-out set) and adds a table of them, marking the rule
 seed 2 if missing) instead of the 8 of the study's benchmark. ``--holdout_invert DIR`` tracks each run's chosen
 checkpoint on the held-out sequences rendered with the ``invert`` crossover model (generated with generator seed 1
 and ``--crossover invert`` if missing; docs/synthetic.md) and adds the scores under ``"holdout_invert"``.
+``--jobs N`` trains N runs at once, each in its own process with 1/N of the cores as torch threads (on a 2-core CPU
+two one-thread runs get more done than one two-thread run; docs/results.md); their progress bars interleave.
 """
 import argparse
 import logging
@@ -45,6 +48,8 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--out", default=str(REPO_ROOT / "output" / "study"))
     parser.add_argument("--data", default=None, help="synthetic benchmark folder (default: env synth_ir_dir)")
     parser.add_argument("--threads", type=int, default=0, help="tracking worker processes")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="runs trained at once, each in its own process with the cores shared out")
     parser.add_argument("--variants", default="", help="comma-separated variant names (default: all of the study)")
     parser.add_argument("--tables_only", action="store_true", help="only regenerate the table from the records")
     parser.add_argument("--holdout", default=None,
@@ -86,7 +91,7 @@ def main() -> int:
     logging.getLogger("lib.study").info("study %s, seeds %s", args.study, seeds)
     tables = run_study(args.study, seeds, budget, data, Path(args.out).resolve(), args.threads,
                        [v for v in args.variants.split(",") if v.strip()], holdout,
-                       rules, large_val, holdout_invert)
+                       rules, large_val, holdout_invert, args.jobs)
     print(tables.read_text())
     return 0
 

@@ -18,8 +18,11 @@ from __future__ import annotations
 
 import json
 import logging
+import multiprocessing
+import os
 import statistics
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Literal, Sequence
@@ -28,6 +31,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+import torch  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from lib.registry import REPO_ROOT  # noqa: E402
@@ -37,6 +41,7 @@ from lib.synthetic.target import DEFAULT_CROSSOVER  # noqa: E402
 from lib.test.analysis.plots import save_figure  # noqa: E402
 from lib.test.analysis.report import evaluate_trackers, markdown_table  # noqa: E402
 from lib.test.analysis.results_io import tracker_dir  # noqa: E402
+from lib.test.evaluation.running import WORKER_LOG_FORMAT  # noqa: E402
 from lib.test.parameter import config_label  # noqa: E402
 from lib.utils.errors import ConfigError  # noqa: E402
 from lib.utils.io import atomic_write_json, atomic_write_text  # noqa: E402
@@ -206,7 +211,8 @@ def _split_scores(run: Run, dataset: str, root: Path, epoch: int, run_id: int | 
 
 def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, out_root: Path,
                 threads: int = 0) -> dict[str, Any]:
-    """Train, select the epoch on ``synth_ir_val`` by AUC, score ``synth_ir_test``; write and return the record."""
+    """Train, select the epoch on ``synth_ir_val`` by AUC, score ``synth_ir_test``; write and return the record (it
+    notes the torch thread count of the training: float sums, and so the trained weights, depend on it)."""
     run = study_run(variant, seed, budget, out_root)
     started = time.perf_counter()
     train(run)
@@ -221,6 +227,7 @@ def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, ou
         "cfg_options": list(run.cfg_options), "val_auc": {str(e): v for e, v in val.items()},
         "chosen_epoch": chosen, "test": test, "sequences": {"val": val_count, "test": len(test_sequences)},
         "wall_time_s": {"train": round(trained - started, 1), "evaluate": round(time.perf_counter() - trained, 1)},
+        "torch_threads": torch.get_num_threads(),
     }
     atomic_write_json(record_path(variant, seed, budget), record, indent=1)
     LOGGER.info("%s seed %d: test AUC %.1f (epoch %d)", variant.name, seed, test["auc"], chosen)
@@ -349,38 +356,81 @@ def score_rule(variant: Variant, seed: int, budget: Budget, rule: DecodingRule, 
     return record
 
 
+def complete_run(variant: Variant, seed: int, budget: Budget, data_root: Path, out_root: Path, threads: int = 0,
+                 holdout_root: Path | None = None, rules: Sequence[DecodingRule] = (),
+                 large_val_root: Path | None = None, holdout_invert_root: Path | None = None) -> None:
+    """Train and score the run of ``variant`` and ``seed`` unless its record exists (:func:`execute_run`), then add
+    whatever its record lacks: the held-out scores with ``holdout_root`` (:func:`score_holdout`), those of
+    ``holdout_invert_root`` (as ``"holdout_invert"``) and every rule of ``rules`` that applies to its tracker
+    (:func:`score_rule`, a ``large_val`` rule on ``large_val_root``)."""
+    if record_path(variant, seed, budget).is_file():
+        LOGGER.info("%s seed %d: record found, skipped", variant.name, seed)
+    else:
+        LOGGER.info("%s seed %d: training %s/%s %s", variant.name, seed, variant.script, variant.config,
+                    " ".join(variant.cfg_options))
+        execute_run(variant, seed, budget, data_root, out_root, threads)
+    if holdout_root is not None:
+        score_holdout(variant, seed, budget, holdout_root, out_root, threads)
+    if holdout_invert_root is not None:
+        score_holdout(variant, seed, budget, holdout_invert_root, out_root, threads, "holdout_invert")
+    for rule in rules:
+        if variant.script in rule.scripts:
+            score_rule(variant, seed, budget, rule, data_root, out_root, holdout_root, large_val_root, threads)
+
+
+def job_threads(jobs: int) -> int:
+    """Torch threads of each of ``jobs`` runs trained at once: the machine's cores shared out, at least one."""
+    return max(1, (os.cpu_count() or 1) // jobs)
+
+
+def _start_job(torch_threads: int, results_dir: Path) -> None:
+    """Initialise a worker process of :func:`_complete_in_parallel`: its thread count, logging and records folder."""
+    global RESULTS_DIR
+    torch.set_num_threads(torch_threads)
+    logging.basicConfig(level=logging.INFO, format=WORKER_LOG_FORMAT)
+    RESULTS_DIR = results_dir
+
+
+def _complete_in_parallel(runs: list[tuple[Variant, int]], jobs: int, arguments: dict[str, Any]) -> None:
+    """:func:`complete_run` for every ``(variant, seed)`` of ``runs``, ``jobs`` of them at a time, each in its own
+    process with :func:`job_threads` torch threads. The first failure cancels the runs not yet started, waits for
+    those in progress (they resume anyway) and is raised."""
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(jobs, mp_context=context, initializer=_start_job,
+                             initargs=(job_threads(jobs), RESULTS_DIR)) as pool:
+        futures = [pool.submit(complete_run, variant, seed, **arguments) for variant, seed in runs]
+        for future in as_completed(futures):
+            if future.exception() is not None:
+                running = sum(f.running() for f in futures)
+                LOGGER.error("a run failed (%s); waiting for the %d run(s) in progress to end", future.exception(),
+                             running)
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise future.exception()
+
+
 def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out_root: Path,
               threads: int = 0, only: Sequence[str] = (), holdout_root: Path | None = None,
               rules: Sequence[DecodingRule] = (), large_val_root: Path | None = None,
-              holdout_invert_root: Path | None = None) -> Path:
-    """Execute every missing run of ``study`` (a run whose JSON exists is skipped), seed by seed so that an
-    interrupted study holds complete seeds, then rebuild its table and return its path. ``only`` restricts it to
-    those variant names; with ``holdout_root`` every run is also scored on that held-out benchmark
-    (:func:`score_holdout`), and with ``holdout_invert_root`` on that one (as ``"holdout_invert"``); every rule of
-    ``rules`` that applies to a run's tracker is scored too (:func:`score_rule`, a ``large_val`` rule on
-    ``large_val_root``)."""
+              holdout_invert_root: Path | None = None, jobs: int = 1) -> Path:
+    """:func:`complete_run` for every run of ``study`` with ``seeds`` (a run whose JSON exists is not trained
+    again), then rebuild its table and return its path. Runs go seed by seed so that an interrupted study holds
+    complete seeds; with ``jobs`` > 1 that many are trained at once (:func:`_complete_in_parallel`). ``only``
+    restricts the study to those variant names."""
     variants = get_study(study)
     unknown = sorted(set(only) - {v.name for v in variants})
     if unknown:
         raise ConfigError(f"--variants: {', '.join(unknown)} not in study {study!r}")
-    for seed in seeds:
-        for variant in variants:
-            if only and variant.name not in only:
-                continue
-            if record_path(variant, seed, budget).is_file():
-                LOGGER.info("%s seed %d: record found, skipped", variant.name, seed)
-            else:
-                LOGGER.info("%s seed %d: training %s/%s %s", variant.name, seed, variant.script, variant.config,
-                            " ".join(variant.cfg_options))
-                execute_run(variant, seed, budget, data_root, out_root, threads)
-            if holdout_root is not None:
-                score_holdout(variant, seed, budget, holdout_root, out_root, threads)
-            if holdout_invert_root is not None:
-                score_holdout(variant, seed, budget, holdout_invert_root, out_root, threads, "holdout_invert")
-            for rule in rules:
-                if variant.script in rule.scripts:
-                    score_rule(variant, seed, budget, rule, data_root, out_root, holdout_root, large_val_root,
-                               threads)
+    if jobs < 1:
+        raise ConfigError(f"--jobs must be at least 1, got {jobs}")
+    runs = [(variant, seed) for seed in seeds for variant in variants if not only or variant.name in only]
+    arguments = {"budget": budget, "data_root": data_root, "out_root": out_root, "threads": threads,
+                 "holdout_root": holdout_root, "rules": tuple(rules), "large_val_root": large_val_root,
+                 "holdout_invert_root": holdout_invert_root}
+    if jobs == 1 or len(runs) == 1:
+        for variant, seed in runs:
+            complete_run(variant, seed, **arguments)
+    else:
+        _complete_in_parallel(runs, min(jobs, len(runs)), arguments)
     return write_tables(study, budget)
 
 

@@ -25,7 +25,7 @@ from lib.utils.errors import CmrError
 logger = logging.getLogger(__name__)
 
 _POLL_SECONDS = 1.0
-_LOG_FORMAT = "%(asctime)s %(levelname)s %(processName)s %(name)s: %(message)s"
+WORKER_LOG_FORMAT = "%(asctime)s %(levelname)s %(processName)s %(name)s: %(message)s"  # worker processes name themselves in each line
 
 
 @dataclass
@@ -76,7 +76,7 @@ def _run_sequential(tracker_def: Tracker, sequences: list[Sequence], summary: Ru
 
 def _worker(worker_id: int, tracker_def: Tracker, num_gpus: int, tasks: mp.Queue, results: mp.Queue) -> None:
     """Worker process: build one tracker, then track sequences from ``tasks`` until a ``None``."""
-    logging.basicConfig(level=logging.INFO, format=_LOG_FORMAT)
+    logging.basicConfig(level=logging.INFO, format=WORKER_LOG_FORMAT)
     torch.set_num_threads(1)
     build_error: str | None = None
     try:
