@@ -126,6 +126,8 @@ def run(request: TrainRequest) -> None:
         LOGGER.info("training %s/%s on %s x%d, %d iterations per epoch, saving to %s", request.script,
                     request.config, proc.device, proc.world_size, len(train_loader), settings.checkpoint_dir)
         LTRTrainer(actor, train_loader, val_loader, optimizer, scheduler, settings, cfg).train()
+        if proc.world_size > 1:
+            dist.barrier()  # no rank leaves the group while another still has collectives (or a checkpoint) going
     finally:
         if dist.is_initialized():
             dist.destroy_process_group()
