@@ -17,7 +17,7 @@ seed 2 if missing) instead of the 8 of the study's benchmark. ``--holdout_invert
 checkpoint on the held-out sequences rendered with the ``invert`` crossover model (generated with generator seed 1
 and ``--crossover invert`` if missing; docs/synthetic.md) and adds the scores under ``"holdout_invert"``.
 ``--jobs N`` trains N runs at once, each in its own process with 1/N of the cores as torch threads (on a 2-core CPU
-two one-thread runs get more done than one two-thread run; docs/results.md); their progress bars interleave.
+two one-thread runs get more done than one two-thread run; docs/performance.md); their progress bars interleave.
 """
 import argparse
 import logging

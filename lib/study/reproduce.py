@@ -400,12 +400,12 @@ def _complete_in_parallel(runs: list[tuple[Variant, int]], jobs: int, arguments:
                              initargs=(job_threads(jobs), RESULTS_DIR)) as pool:
         futures = [pool.submit(complete_run, variant, seed, **arguments) for variant, seed in runs]
         for future in as_completed(futures):
-            if future.exception() is not None:
-                running = sum(f.running() for f in futures)
-                LOGGER.error("a run failed (%s); waiting for the %d run(s) in progress to end", future.exception(),
-                             running)
+            error = future.exception()
+            if error is not None:
+                LOGGER.error("a run failed (%s); waiting for the %d run(s) in progress to end", error,
+                             sum(f.running() for f in futures))
                 pool.shutdown(wait=True, cancel_futures=True)
-                raise future.exception()
+                raise error
 
 
 def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out_root: Path,

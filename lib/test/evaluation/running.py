@@ -25,7 +25,8 @@ from lib.utils.errors import CmrError
 logger = logging.getLogger(__name__)
 
 _POLL_SECONDS = 1.0
-WORKER_LOG_FORMAT = "%(asctime)s %(levelname)s %(processName)s %(name)s: %(message)s"  # worker processes name themselves in each line
+# Worker processes name themselves in each line.
+WORKER_LOG_FORMAT = "%(asctime)s %(levelname)s %(processName)s %(name)s: %(message)s"
 
 
 @dataclass
