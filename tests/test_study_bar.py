@@ -39,6 +39,15 @@ def test_paired_gap_uses_only_common_seeds() -> None:
     assert paired_gap({0: 1.0}, {1: 1.0}).mean is None and not paired_gap({0: 1.0}, {1: 1.0}).above(-10.0)
 
 
+def test_a_gap_that_rounds_onto_its_threshold_shows_which_side_it_is_on() -> None:
+    short = paired_gap({0: 74.996, 1: 75.0, 2: 74.992}, {0: 70.0, 1: 70.0, 2: 70.0})
+    assert str(short) == "+5.0 (3 seeds)" and not short.at_least(5.0, 3)
+    assert short.text(5.0) == "+4.996 (3 seeds)" and short.text(0.0) == "+5.0 (3 seeds)"
+    assert paired_gap({0: 70.04}, {0: 70.0}).text(0.0) == "+0.040 (1 seed)"
+    assert paired_gap({0: 70.0}, {0: 70.3}).text(0.0) == "-0.3 (1 seed)"
+    assert paired_gap({0: 1.0}, {1: 1.0}).text(5.0) == "- (no common seed)"
+
+
 def _write(variant: Variant, seed: int, test: float, holdout: float, val_auc: dict[str, float],
            rules: dict | None = None, budget: Budget = Budget()) -> None:
     record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(budget),
@@ -133,6 +142,9 @@ def test_the_table_lists_every_setting_with_records_and_the_failed_conditions(re
     assert "| +6.0 (3 seeds) " in lines[0] and lines[0].rstrip(" |").endswith("yes")
     assert lines[1].rstrip(" |").endswith("no: +5 over >= 3 seeds")  # held-out, +3
     assert "| +7.0 (2 seeds) " in lines[2] and lines[2].rstrip(" |").endswith("no: +5 over >= 3 seeds")
+    _write(ROWS[2], 0, 62.988, 50.0, FLAT)  # full - baseline +4.996 on the test split: shown so, and not met
+    line = bar_table(Budget()).split("\n\n")[1].splitlines()[2]
+    assert "| +4.996 (3 seeds) " in line and line.rstrip(" |").endswith("no: +5 over >= 3 seeds")
     with pytest.raises(ConfigError, match="'window_on_appearance' applies to cmrtrack only"):
         bar_table(Budget(), parse_rules("window_on_appearance"))
     with pytest.raises(ConfigError, match="give at least one rule"):

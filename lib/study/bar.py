@@ -172,8 +172,9 @@ def bar_table(budget: Budget, rules: Sequence[DecodingRule | None] = (None,), ma
         for check in checks:
             failed = [name for name, holds in check.conditions.items() if not holds]
             table.append([setting, DEFAULT_RULE_LABEL if check.rule is None else check.rule.label,
-                          SPLIT_LABELS[check.split], str(check.full_vs_baseline), str(check.full_vs_ablation),
-                          str(check.ablation_vs_baseline), "yes" if check.met else "no: " + "; ".join(failed)])
+                          SPLIT_LABELS[check.split], check.full_vs_baseline.text(margin),
+                          check.full_vs_ablation.text(0.0), check.ablation_vs_baseline.text(0.0),
+                          "yes" if check.met else "no: " + "; ".join(failed)])
     if not table:
         raise ConfigError(f"no records with budget {budget.epochs} epochs x {budget.samples_per_epoch} samples "
                           f"(eval every {budget.eval_every}) for two rows of any bar setting")

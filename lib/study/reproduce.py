@@ -490,9 +490,15 @@ class PairedGap:
         return self.mean is not None and len(self.seeds) >= min_seeds and self.mean >= threshold
 
     def __str__(self) -> str:
+        return self.text()
+
+    def text(self, threshold: float | None = None) -> str:
+        """``"+1.2 (3 seeds)"``; with three decimals where one decimal would round the mean onto ``threshold``
+        and so hide which side of it the mean lies (4.996 against a margin of 5 reads ``"+4.996 (3 seeds)"``)."""
         if self.mean is None:
             return "- (no common seed)"
-        return f"{self.mean:+.1f} ({seed_count(len(self.seeds))})"
+        digits = 3 if threshold is not None and round(self.mean, 1) == threshold else 1
+        return f"{self.mean:+.{digits}f} ({seed_count(len(self.seeds))})"
 
 
 def paired_gap(row: dict[int, float], reference: dict[int, float]) -> PairedGap:
