@@ -43,7 +43,8 @@ def test_a_gap_that_rounds_onto_its_threshold_shows_which_side_it_is_on() -> Non
     short = paired_gap({0: 74.996, 1: 75.0, 2: 74.992}, {0: 70.0, 1: 70.0, 2: 70.0})
     assert str(short) == "+5.0 (3 seeds)" and not short.at_least(5.0, 3)
     assert short.text(5.0) == "+4.996 (3 seeds)" and short.text(0.0) == "+5.0 (3 seeds)"
-    assert paired_gap({0: 70.04}, {0: 70.0}).text(0.0) == "+0.040 (1 seed)"
+    assert paired_gap({0: 70.04}, {0: 70.0}).text(0.0) == "+0.04 (1 seed)"
+    assert paired_gap({0: 75.0}, {0: 70.0}).text(5.0) == "+5.0 (1 seed)"  # on the margin exactly: it is met
     assert paired_gap({0: 70.0}, {0: 70.3}).text(0.0) == "-0.3 (1 seed)"
     assert paired_gap({0: 1.0}, {1: 1.0}).text(5.0) == "- (no common seed)"
 

@@ -493,11 +493,15 @@ class PairedGap:
         return self.text()
 
     def text(self, threshold: float | None = None) -> str:
-        """``"+1.2 (3 seeds)"``; with three decimals where one decimal would round the mean onto ``threshold``
-        and so hide which side of it the mean lies (4.996 against a margin of 5 reads ``"+4.996 (3 seeds)"``)."""
+        """``"+1.2 (3 seeds)"``; with as many more decimals (up to 6) as keep a mean off ``threshold`` that one
+        decimal would round onto it and so hide which side of it the mean lies (4.996 against a margin of 5 reads
+        ``"+4.996 (3 seeds)"``)."""
         if self.mean is None:
             return "- (no common seed)"
-        digits = 3 if threshold is not None and round(self.mean, 1) == threshold else 1
+        digits = 1
+        while threshold is not None and self.mean != threshold and round(self.mean, digits) == threshold \
+                and digits < 6:
+            digits += 1
         return f"{self.mean:+.{digits}f} ({seed_count(len(self.seeds))})"
 
 
