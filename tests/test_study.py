@@ -15,7 +15,7 @@ from lib.registry import REPO_ROOT, get_script
 from lib.study import reproduce
 from lib.study.pipeline import ensure_benchmark
 from lib.study.reproduce import (DECODING_RULES, Budget, execute_run, record_path, rules_table, run_study,
-                                  score_holdout, score_rule, seed_agreement, study_table)
+                                  score_holdout, score_rule, seed_agreement, study_table, val_curve_figure)
 from lib.study import studies
 from lib.study.studies import STUDIES, get_study
 from lib.synthetic import FrameRange, generate_dataset
@@ -32,6 +32,23 @@ def study_env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 TINY = Budget(epochs=2, samples_per_epoch=32, eval_every=1)
 TINY_OPTIONS = ("TRAIN.BATCH_SIZE=16", "TRAIN.NUM_WORKER=0", "DATA.VAL.SAMPLE_PER_EPOCH=16")
+
+
+def test_a_run_has_one_colour_in_both_panels_of_the_val_curve_figure(study_env: Path) -> None:
+    baseline, full = STUDIES["main"]
+    large = {"large_val_auc": {"1": 50.0, "2": 55.0}, "large_val": {"root": "synth_ir_val40", "sequences": 40}}
+    for variant, seed, rules in ((baseline, 0, {}), (baseline, 1, {}), (full, 0, {"large_val": large}),
+                                 (full, 1, {"large_val": large})):
+        record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(TINY),
+                  "val_auc": {"1": 40.0, "2": 45.0}, "rules": rules}
+        path = record_path(variant, seed, TINY)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(record))
+    study_axes, large_axes = val_curve_figure("main", TINY).axes
+    colours = [{line.get_label(): line.get_color() for line in ax.get_lines()} for ax in (study_axes, large_axes)]
+    assert len(colours[0]) == 4 and len(set(colours[0].values())) == 4
+    assert set(colours[1]) == {f"{full.label}, seed 0", f"{full.label}, seed 1"}
+    assert all(colours[1][label] == colours[0][label] for label in colours[1])
 
 
 def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -618,11 +618,11 @@ def rules_table(study: str, budget: Budget = Budget()) -> str | None:
     return markdown_table(header, rows)
 
 
-def _plot_curves(ax, curves: list[tuple[str, dict[str, float]]]) -> None:
-    """One line per ``(label, {epoch: AUC})``."""
+def _plot_curves(ax, curves: list[tuple[str, dict[str, float]]], colors: dict[str, str]) -> None:
+    """One line per ``(label, {epoch: AUC})``, in the colour ``colors[label]``."""
     for label, curve in curves:
         epochs = sorted(int(e) for e in curve)
-        ax.plot(epochs, [curve[str(e)] for e in epochs], marker="o", label=label)
+        ax.plot(epochs, [curve[str(e)] for e in epochs], marker="o", label=label, color=colors[label])
     ax.set_xlabel("epoch")
     ax.set_ylabel("val AUC (%)")
     ax.grid(alpha=0.3)
@@ -631,18 +631,19 @@ def _plot_curves(ax, curves: list[tuple[str, dict[str, float]]]) -> None:
 
 def val_curve_figure(study: str, budget: Budget = Budget()) -> Figure:
     """Val AUC over training epochs of every run of ``study``; beside it, where runs were scored with the
-    ``large_val`` rule, their curves on the larger val benchmark."""
+    ``large_val`` rule, their curves on the larger val benchmark. A run has the same colour in both panels."""
     runs = [(f"{variant.label}, seed {record['seed']}", record)
             for variant in get_study(study) for record in load_records(variant, budget)]
+    colors = {label: f"C{index % 10}" for index, (label, _) in enumerate(runs)}
     large = [(label, record["rules"]["large_val"]) for label, record in runs if large_val_curve(record) is not None]
     fig = Figure(figsize=(14, 4.5) if large else (7, 4.5))
     axes = fig.subplots(1, 2 if large else 1, squeeze=False)[0]
-    _plot_curves(axes[0], [(label, record["val_auc"]) for label, record in runs])
+    _plot_curves(axes[0], [(label, record["val_auc"]) for label, record in runs], colors)
     axes[0].set_title(f"study {study}: val AUC during training")
     if large:
         sizes = ", ".join(sorted({f"{e['large_val']['root']} ({e['large_val']['sequences']} sequences)"
                                   for _, e in large}))
-        _plot_curves(axes[1], [(label, entry["large_val_auc"]) for label, entry in large])
+        _plot_curves(axes[1], [(label, entry["large_val_auc"]) for label, entry in large], colors)
         axes[1].set_title(f"the same checkpoints on {sizes}", fontsize=9)
     return fig
 
