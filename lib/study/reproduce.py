@@ -499,9 +499,9 @@ class PairedGap:
         if self.mean is None:
             return "- (no common seed)"
         digits = 1
-        while threshold is not None and self.mean != threshold and round(self.mean, digits) == threshold \
-                and digits < 6:
-            digits += 1
+        if threshold is not None and self.mean != threshold:
+            while digits < 6 and round(self.mean, digits) == threshold:
+                digits += 1
         return f"{self.mean:+.{digits}f} ({seed_count(len(self.seeds))})"
 
 
