@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ from conftest import assert_refused_in_one_line, write_fake_results, write_tiny_
 from lib.study import reproduce
 from lib.study.bootstrap import (best_of_two, bootstrap_table, oracle_table, paired_differences, paired_sequence_aucs,
                                  parse_attribute)
-from lib.study.reproduce import DECODING_RULES, Budget, record_path, results_folder
+from lib.study.reproduce import DECODING_RULES, Budget, record_path, results_folder, store_sequence_aucs
 from lib.study.studies import get_study
 from lib.test.analysis.bootstrap import paired_bootstrap
 from lib.test.analysis.report import evaluate_trackers
@@ -222,6 +223,39 @@ def test_a_folder_that_does_not_give_its_records_score_or_a_missing_seed_is_refu
     path.write_text(json.dumps(record))
     with pytest.raises(DataError, match="cmrtrack__seed1.json says"):
         paired_differences(*args, None, env["out"], env["root"], seeds=[1])
+
+
+def test_per_sequence_aucs_stored_in_the_records_stand_in_for_the_result_files(study_runs: dict) -> None:
+    env = study_runs
+    roots = {"test": env["root"], "holdout": env["holdout"], "holdout_invert": env["holdout"]}
+    splits = [("test", None, env["root"]), ("holdout", None, env["holdout"]), ("holdout_invert", None, env["holdout"]),
+              ("test", DECODING_RULES["last_epoch"], env["root"])]
+    from_folders = [paired_differences(env["full"], env["baseline"], Budget(), split, rule, env["out"], root,
+                                       seeds=[0] if rule else ()) for split, rule, root in splits]
+    for variant in (env["baseline"], env["full"]):  # seed 0 has the last_epoch rule's test split too
+        assert [store_sequence_aucs(variant, seed, Budget(), env["out"], roots) for seed in (0, 1)] == [4, 3]
+        assert [store_sequence_aucs(variant, seed, Budget(), env["out"], roots) for seed in (0, 1)] == [0, 0]
+    record = json.loads(record_path(env["full"], 1).read_text())
+    stored = record["holdout"]["sequence_auc"]
+    assert list(stored) == [seq.name for seq in get_dataset("synth_ir_test", root=env["holdout"])]
+    assert np.mean(list(stored.values())) == pytest.approx(record["holdout"]["auc"])
+    shutil.rmtree(env["out"])
+    for (split, rule, root), (seeds, diffs) in zip(splits, from_folders):
+        again = paired_differences(env["full"], env["baseline"], Budget(), split, rule, env["out"], root,
+                                   seeds=[0] if rule else ())
+        assert again[0] == seeds
+        np.testing.assert_allclose(again[1], diffs, atol=1e-9)
+    assert store_sequence_aucs(env["full"], 1, Budget(), env["out"], roots) == 0
+    del record["test"]["sequence_auc"]
+    record_path(env["full"], 1).write_text(json.dumps(record))
+    assert store_sequence_aucs(env["full"], 1, Budget(), env["out"], roots) == 0  # no result files: nothing to add
+    with pytest.raises(DataError, match="synth_ir_test: results folder of cmrtrack not found"):
+        paired_differences(env["full"], env["baseline"], Budget(), "test", None, env["out"], env["root"], seeds=[1])
+    record["holdout"]["sequence_auc"] = {f"other_{name}": auc for name, auc in stored.items()}
+    record_path(env["full"], 1).write_text(json.dumps(record))
+    with pytest.raises(DataError, match="cmrtrack__seed1.json: its holdout AUCs are of 4 sequences that are not the 4"):
+        paired_differences(env["full"], env["baseline"], Budget(), "holdout", None, env["out"], env["holdout"],
+                           seeds=[1])
 
 
 @pytest.mark.parametrize("options, message", [

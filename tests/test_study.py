@@ -62,6 +62,8 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
     assert path.is_file() and json.loads(path.read_text()) == json.loads(json.dumps(record))
     assert set(record["val_auc"]) == {"1", "2"} and record["chosen_epoch"] in (1, 2)
     assert 0.0 <= record["test"]["auc"] <= 100.0 and record["sequences"] == {"val": 1, "test": 1}
+    per_sequence = record["test"]["sequence_auc"]
+    assert list(per_sequence) == ["seq_000"] and per_sequence["seq_000"] == pytest.approx(record["test"]["auc"])
     mtime = path.stat().st_mtime_ns
     run_study("main", [0], TINY, data, study_env / "out")
     assert path.stat().st_mtime_ns == mtime
@@ -110,6 +112,10 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
     shutil.rmtree(study_env / "out" / "ostrack" / "seed0__2x32v1" / "checkpoints")
     run_study("main", [0], TINY, data, study_env / "out", holdout_root=holdout)  # scored: no checkpoint needed
     assert path.stat().st_mtime_ns == mtime
+    del scored["test"]["sequence_auc"]  # a record from before they were kept: added from the result files
+    path.write_text(json.dumps(scored))
+    run_study("main", [0], TINY, data, study_env / "out", holdout_root=holdout)
+    assert json.loads(path.read_text())["test"]["sequence_auc"] == record["test"]["sequence_auc"]
     del scored["holdout"]
     path.write_text(json.dumps(scored))
     with pytest.raises(ConfigError, match="ostrack__seed0__2x32v1.json: the held-out set needs"):
@@ -298,6 +304,8 @@ def test_a_decoding_rule_tracks_its_checkpoint_once_per_split(study_env: Path, m
             assert {key: scored["rules"][name]["test"][key] for key in scored["test"]} == scored["test"]
             assert scored["rules"][name]["holdout"]["auc"] == scored["holdout"]["auc"]
     assert [scored["rules"]["no_window"][split]["sequences"] for split in ("val", "test", "holdout")] == [1, 1, 2]
+    assert [len(scored["rules"]["no_window"][split]["sequence_auc"]) for split in ("val", "test", "holdout")] == \
+        [1, 1, 2]
     results = out / "ostrack" / "seed0__2x32v1" / "test" / "tracking_results" / "ostrack"
     assert (results / "vit_tiny_synth_070" / "synth_ir_val").is_dir()
     assert (results / "vit_tiny_synth_071" / "synth_ir_test").is_dir()

@@ -5,8 +5,9 @@
         [--holdout data/synth_ir_holdout] [--holdout_invert data/synth_ir_holdout_invert] [--resamples 10000]
         [--level 0.95] [--threshold 5] [--attribute TC|TC=0] [--oracle]
 
-Reads the result files of the study's runs (under ``--out``, where ``tracking/reproduce.py`` tracked them; a fresh
-clone does not have them), checks that they give the scores of the runs' records, and prints, per decoding rule
+Reads the per-sequence AUCs of the study's runs from their records or, for records written before they held them,
+from the result files (under ``--out``, where ``tracking/reproduce.py`` tracked them; a fresh clone does not have
+them) after checking that those give the records' scores, and prints, per decoding rule
 and split, the paired ΔAUC with bootstrap intervals (lib/study/bootstrap.py) and the share of sequence
 resamples at or above ``--threshold`` points (the issue's bar is +5). With ``--oracle`` it prints instead the
 best of the two rows per sequence against the best of two seeds of each row (``oracle_table``): whether the two

@@ -1,11 +1,12 @@
 """How far can a study's ΔAUC be trusted? A paired bootstrap over the sequences (and seeds) of its runs.
 
 The study tables give ΔAUC = mean over seeds of (variant's AUC - reference's AUC) on the 20-sequence test split
-and the 60-sequence held-out set. This module reads the result files the study scored (they stay under
-``output/study/`` on the machine that ran it; the committed records hold only the overall scores), takes the
-per-sequence AUC differences of each seed's pair of runs and bootstraps them
-(:func:`lib.test.analysis.bootstrap.paired_bootstrap`). Before using a folder it checks that its scores equal
-the record's, so the intervals are those of the runs the tables report.
+and the 60-sequence held-out set. This module takes each run's per-sequence AUCs, pairs the runs of each seed and
+bootstraps the differences (:func:`lib.test.analysis.bootstrap.paired_bootstrap`). The AUCs come from the run's
+record (``"sequence_auc"`` of each scored split) or, for records written before it held them, from the result
+files the study scored (they stay under ``output/study/`` on the machine that ran it), after checking that those
+give the record's AUC; so the intervals are those of the runs the tables report
+(:func:`lib.study.reproduce.sequence_aucs`).
 """
 from __future__ import annotations
 
@@ -15,16 +16,14 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from lib.study.pipeline import load_split
-from lib.study.reproduce import (SPLIT_NAMES, Budget, DecodingRule, ScoredSplit, load_records, record_path,
-                                 results_folder, rule_aucs)
+from lib.study.reproduce import SPLIT_NAMES, Budget, DecodingRule, ScoredSplit, load_records, sequence_aucs
 from lib.study.studies import Variant
 from lib.test.analysis.bootstrap import check_bootstrap_options, paired_bootstrap
-from lib.test.analysis.report import evaluate_trackers, markdown_table
+from lib.test.analysis.report import markdown_table
 from lib.utils.antiuav_io import ATTRIBUTES
 from lib.utils.errors import ConfigError, DataError
 
 DEFAULT_LABEL = "checkpoint chosen on the study's val split, default decoding"
-_TOLERANCE = 1e-6
 
 
 def parse_attribute(text: str) -> tuple[str, bool] | None:
@@ -58,12 +57,13 @@ def paired_sequence_aucs(variant: Variant, reference: Variant, budget: Budget, s
     the (R, S) per-sequence AUCs of ``variant`` and of ``reference`` in AUC points, row ``r`` the runs of seed
     ``r``, on ``split`` (the ``synth_ir_test`` split of the benchmark at ``root``) with the default decoding
     (``rule`` None) or ``rule``; with ``attribute`` (see :func:`parse_attribute`) only the S sequences that have
-    (or lack) that flag, after the folders' scores were checked on all of them.
+    (or lack) that flag, after each run's AUCs were read (and, from result files, checked) on all of them.
 
     Raises:
         ConfigError: ``variant`` is ``reference``; no common seed, a requested seed without a record, a record
             without ``split`` scores.
-        DataError: a result file is missing or malformed, or a folder's scores differ from its record's.
+        DataError: as :func:`lib.study.reproduce.sequence_aucs` (a record's AUCs of other sequences, a missing or
+            malformed result file, a folder whose scores differ from its record's).
     """
     if variant.name == reference.name:
         raise ConfigError(f"{variant.name} is compared with itself: give another reference")
@@ -77,19 +77,10 @@ def paired_sequence_aucs(variant: Variant, reference: Variant, budget: Budget, s
     if not chosen:
         raise ConfigError(f"no seed with records of both {variant.name} and {reference.name} with this budget")
     sequences = load_split("synth_ir_test", root)
-    rule_name = None if rule is None else rule.name
     rows: dict[str, list[np.ndarray]] = {variant.name: [], reference.name: []}
     for seed in chosen:
-        pair = ((reference, references[seed]), (variant, records[seed]))
-        folders = {v.name: results_folder(v, record, out_root, rule, split) for v, record in pair}
-        report = evaluate_trackers(sequences, folders)
-        for v, record in pair:
-            tracker = report.trackers[v.name]
-            scored, stored = 100.0 * tracker.overall.auc, rule_aucs(record, rule_name)[split]
-            if abs(scored - stored) > _TOLERANCE:
-                raise DataError(f"{folders[v.name]}: its results score {scored:.4f} AUC, "
-                                f"{record_path(v, seed, budget).name} says {stored:.4f}")
-            rows[v.name].append(np.array([100.0 * tracker.sequences[s].auc for s in report.sequence_names]))
+        for v, record in ((reference, references[seed]), (variant, records[seed])):
+            rows[v.name].append(sequence_aucs(v, record, out_root, rule, split, sequences))
     keep = slice(None) if attribute is None else _attribute_mask(sequences, attribute, split)
     return chosen, np.stack(rows[variant.name])[:, keep], np.stack(rows[reference.name])[:, keep]
 

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any, Literal, Sequence
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 
@@ -43,12 +44,14 @@ from lib.test.analysis.report import evaluate_trackers, markdown_table  # noqa: 
 from lib.test.analysis.results_io import tracker_dir  # noqa: E402
 from lib.test.evaluation.running import WORKER_LOG_FORMAT  # noqa: E402
 from lib.test.parameter import config_label  # noqa: E402
-from lib.utils.errors import ConfigError  # noqa: E402
+from lib.utils.errors import ConfigError, DataError  # noqa: E402
 from lib.utils.io import atomic_write_json, atomic_write_text  # noqa: E402
 
 LOGGER = logging.getLogger("lib.study")
 RESULTS_DIR = REPO_ROOT / "docs" / "results"
 METRICS = ("auc", "p", "p_norm", "sa")
+SEQUENCE_AUC = "sequence_auc"  # the key of a split's per-sequence AUCs in a record (see :func:`score_results`)
+AUC_TOLERANCE = 1e-6  # how far result files may score from their record's AUC (points) and still be its runs'
 HOLDOUT_RUN_ID = 60  # results of the held-out set go to <config>_060/ beside the val passes' <config>_<epoch>/
 LARGE_VAL_RUN_ID = 1000  # the larger val benchmark's pass of epoch e goes to <config>_<1000 + e>/
 LAST_EPOCH_RUN_ID = 74
@@ -161,12 +164,15 @@ def record_path(variant: Variant, seed: int, budget: Budget = Budget()) -> Path:
     return RESULTS_DIR / "runs" / f"{variant.name}__seed{seed}{budget.suffix}.json"
 
 
-def score_results(sequences: list, results_dir: Path, name: str) -> dict[str, float]:
-    """AUC, P, P_norm, SA (percent) and fps of the result files in ``results_dir`` on ``sequences``."""
+def score_results(sequences: list, results_dir: Path, name: str) -> dict[str, Any]:
+    """AUC, P, P_norm, SA (percent) and fps of the result files in ``results_dir`` on ``sequences``, and under
+    ``"sequence_auc"`` each sequence's AUC (percent, ``{sequence name: AUC}`` in the order of ``sequences``), so that
+    a record can be bootstrapped without its result files (lib/study/bootstrap.py)."""
     tracker = evaluate_trackers(sequences, {name: results_dir}).trackers[name]
-    scores = {key: 100.0 * getattr(tracker.overall, key) for key in ("auc", "p", "p_norm")}
+    scores: dict[str, Any] = {key: 100.0 * getattr(tracker.overall, key) for key in ("auc", "p", "p_norm")}
     scores["sa"] = 100.0 * tracker.overall.sa
     scores["fps"] = tracker.overall_fps
+    scores[SEQUENCE_AUC] = {seq.name: 100.0 * tracker.sequences[seq.name].auc for seq in sequences}
     return scores
 
 
@@ -291,16 +297,92 @@ def results_folder(variant: Variant, record: dict[str, Any], out_root: Path, rul
     Raises:
         ConfigError: ``record`` has no ``split`` scores for ``rule`` (``holdout_invert`` has none for any rule).
     """
+    split_scores(variant, record, rule, split)
+    run = study_run(variant, record["seed"], Budget(**record["budget"]), out_root)
+    run_id = _results_run_ids(rule, record, _rule_epoch(record, rule, _rule_entry(record, rule)))[split]
+    return tracker_dir(run.script, config_label(run.config), "synth_ir_test", run.save_dir, run_id).resolve()
+
+
+def _rule_entry(record: dict[str, Any], rule: DecodingRule | None) -> dict[str, Any]:
+    """The part of ``record`` that holds the scores of ``rule``: the record itself for the default decoding
+    (``rule`` None), else its ``"rules"`` entry (empty when the rule was not scored)."""
+    return record if rule is None else record.get("rules", {}).get(rule.name, {})
+
+
+def split_scores(variant: Variant, record: dict[str, Any], rule: DecodingRule | None,
+                 split: ScoredSplit) -> dict[str, Any]:
+    """``record``'s scores of ``split`` with the default decoding (``rule`` None) or with ``rule`` (the entry itself,
+    not a copy).
+
+    Raises:
+        ConfigError: ``record`` has no ``split`` scores for ``rule`` (``holdout_invert`` has none for any rule).
+    """
     if split == "holdout_invert" and rule is not None:
         raise ConfigError(f"{SPLIT_NAMES[split]}: scored with the default decoding only, not with rule {rule.name!r}")
-    scored = record if rule is None else record.get("rules", {}).get(rule.name, {})
+    scored = _rule_entry(record, rule)
     if split not in scored:
         name = "the default decoding" if rule is None else f"rule {rule.name!r}"
         raise ConfigError(f"{record_path(variant, record['seed'], Budget(**record['budget']))}: no {split} scores "
                           f"with {name} (run the study with it)")
-    run = study_run(variant, record["seed"], Budget(**record["budget"]), out_root)
-    run_id = _results_run_ids(rule, record, _rule_epoch(record, rule, scored))[split]
-    return tracker_dir(run.script, config_label(run.config), "synth_ir_test", run.save_dir, run_id).resolve()
+    return scored[split]
+
+
+def sequence_aucs(variant: Variant, record: dict[str, Any], out_root: Path, rule: DecodingRule | None,
+                  split: ScoredSplit, sequences: list) -> np.ndarray:
+    """(S,) AUC (points) of each of the S ``sequences`` (the ``synth_ir_test`` split that ``split`` was scored on),
+    in their order, for ``record`` decoded with ``rule`` (None: the default): the record's own per-sequence AUCs
+    where it holds them, else scored from its result files under ``out_root`` (:func:`results_folder`) after
+    checking that they give the record's AUC.
+
+    Raises:
+        ConfigError: ``record`` has no such scores (see :func:`split_scores`).
+        DataError: the record's per-sequence AUCs name other sequences; a result file is missing or malformed; the
+            folder's AUC differs from the record's.
+    """
+    scores = split_scores(variant, record, rule, split)
+    path = record_path(variant, record["seed"], Budget(**record["budget"]))
+    names = [seq.name for seq in sequences]
+    stored = scores.get(SEQUENCE_AUC)
+    if stored is None:
+        folder = results_folder(variant, record, out_root, rule, split)
+        measured = score_results(sequences, folder, variant.name)
+        if abs(measured["auc"] - scores["auc"]) > AUC_TOLERANCE:
+            raise DataError(f"{folder}: its results score {measured['auc']:.4f} AUC, {path.name} says "
+                            f"{scores['auc']:.4f}")
+        stored = measured[SEQUENCE_AUC]
+    elif sorted(stored) != sorted(names):
+        raise DataError(f"{path}: its {split} AUCs are of {len(stored)} sequences that are not the {len(names)} "
+                        f"of the benchmark given for the {SPLIT_NAMES[split]}")
+    return np.array([stored[name] for name in names])
+
+
+def store_sequence_aucs(variant: Variant, seed: int, budget: Budget, out_root: Path,
+                        roots: dict[ScoredSplit, Path]) -> int:
+    """Add the per-sequence AUCs (:func:`score_results`) to every split of ``roots`` (split -> benchmark folder)
+    that the run's record scored, with the default decoding and with each of its rules, where the record lacks them
+    and the result files are under ``out_root`` (records written before the key existed); returns how many entries
+    were added. Checked and raised as :func:`sequence_aucs`."""
+    path = record_path(variant, seed, budget)
+    record = json.loads(path.read_text())
+    rules = [None] + [DECODING_RULES[name] for name in record.get("rules", {}) if name in DECODING_RULES]
+    added = 0
+    for split, root in roots.items():
+        sequences = None
+        for rule in rules if split != "holdout_invert" else [None]:
+            scored = _rule_entry(record, rule)
+            if split not in scored or SEQUENCE_AUC in scored[split]:
+                continue
+            if not results_folder(variant, record, out_root, rule, split).is_dir():
+                LOGGER.info("%s seed %d: no result files of %s (%s) to store per-sequence AUCs from", variant.name,
+                            seed, SPLIT_NAMES[split], "default decoding" if rule is None else rule.name)
+                continue
+            sequences = load_split("synth_ir_test", root) if sequences is None else sequences
+            aucs = sequence_aucs(variant, record, out_root, rule, split, sequences)
+            scored[split][SEQUENCE_AUC] = {seq.name: float(auc) for seq, auc in zip(sequences, aucs)}
+            added += 1
+    if added:
+        atomic_write_json(path, record, indent=1)
+    return added
 
 
 def _choose_on_large_val(run: Run, budget: Budget, root: Path, threads: int) -> dict[str, Any]:
@@ -376,6 +458,8 @@ def complete_run(variant: Variant, seed: int, budget: Budget, data_root: Path, o
     for rule in rules:
         if variant.script in rule.scripts:
             score_rule(variant, seed, budget, rule, data_root, out_root, holdout_root, large_val_root, threads)
+    roots = {"test": data_root, "holdout": holdout_root, "holdout_invert": holdout_invert_root}
+    store_sequence_aucs(variant, seed, budget, out_root, {split: root for split, root in roots.items() if root})
 
 
 def job_threads(jobs: int) -> int:
