@@ -444,7 +444,8 @@ def complete_run(variant: Variant, seed: int, budget: Budget, data_root: Path, o
     """Train and score the run of ``variant`` and ``seed`` unless its record exists (:func:`execute_run`), then add
     whatever its record lacks: the held-out scores with ``holdout_root`` (:func:`score_holdout`), those of
     ``holdout_invert_root`` (as ``"holdout_invert"``) and every rule of ``rules`` that applies to its tracker
-    (:func:`score_rule`, a ``large_val`` rule on ``large_val_root``)."""
+    (:func:`score_rule`, a ``large_val`` rule on ``large_val_root``), and the per-sequence AUCs that a record
+    written before they were kept lacks, from its result files (:func:`store_sequence_aucs`)."""
     if record_path(variant, seed, budget).is_file():
         LOGGER.info("%s seed %d: record found, skipped", variant.name, seed)
     else:
