@@ -14,12 +14,13 @@ from conftest import write_tiny_dataset
 from lib.registry import REPO_ROOT, get_script
 from lib.study import reproduce
 from lib.study.pipeline import ensure_benchmark
-from lib.study.reproduce import (DECODING_RULES, Budget, execute_run, record_path, rules_table, run_study,
-                                  score_holdout, score_rule, seed_agreement, study_table, val_curve_figure)
+from lib.study.reproduce import (DECODING_RULES, Budget, complete_run, execute_run, load_records, parse_seeds,
+                                  record_path, rules_table, run_study, score_holdout, score_rule, seed_agreement,
+                                  study_table, val_curve_figure)
 from lib.study import studies
 from lib.study.studies import STUDIES, get_study
 from lib.synthetic import FrameRange, generate_dataset
-from lib.utils.errors import ConfigError
+from lib.utils.errors import ConfigError, DataError
 
 
 @pytest.fixture()
@@ -116,6 +117,10 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
     path.write_text(json.dumps(scored))
     run_study("main", [0], TINY, data, study_env / "out", holdout_root=holdout)
     assert json.loads(path.read_text())["test"]["sequence_auc"] == record["test"]["sequence_auc"]
+    other = study_env / "holdout_other"
+    with pytest.raises(ConfigError, match="seed0__2x32v1.json: its held-out set was scored on holdout, not on "
+                                          "holdout_other as given now"):
+        score_holdout(variant, 0, TINY, other, study_env / "out")
     del scored["holdout"]
     path.write_text(json.dumps(scored))
     with pytest.raises(ConfigError, match="ostrack__seed0__2x32v1.json: the held-out set needs"):
@@ -318,6 +323,11 @@ def test_a_decoding_rule_tracks_its_checkpoint_once_per_split(study_env: Path, m
     assert tracked == [] and path.stat().st_mtime_ns == mtime
     with pytest.raises(ConfigError, match="'window_on_appearance' applies to cmrtrack, not ostrack"):
         score_rule(variant, 0, TINY, rules[1], data, out)
+    with pytest.raises(ConfigError, match="rule 'large_val''s checkpoint choice was scored on val40, not on val8"):
+        score_rule(variant, 0, TINY, rules[3], data, out, large_val_root=study_env / "val8")
+    changed = dataclasses.replace(rules[0], options=("TEST.WINDOW=True",))
+    with pytest.raises(ConfigError, match=r"rule 'no_window' was scored with options \['TEST.WINDOW=False'\], not "):
+        score_rule(variant, 0, TINY, changed, data, out)
     del scored["rules"]["large_val"]
     path.write_text(json.dumps(scored))
     with pytest.raises(ConfigError, match="'large_val' needs a larger val benchmark"):
@@ -374,3 +384,44 @@ def test_every_committed_record_matches_its_variant_definition() -> None:
         assert tuple(record["cfg_options"]) == variant.cfg_options + budget.options(), path.name
         assert (record["variant"]["script"], record["variant"]["config"]) == (variant.script, variant.config)
 
+
+
+def test_seeds_are_refused_when_repeated_and_ties_of_the_val_auc_survive_float_rounding() -> None:
+    assert parse_seeds("2, 0,,1") == [2, 0, 1]
+    with pytest.raises(ConfigError, match="seed 0 given more than once"):
+        parse_seeds("0,1,0")
+    # the same AUC summed in two orders: a tie, so the later epoch is chosen
+    assert reproduce._best_epoch({2: 68.09920634920636, 4: 68.09920634920634, 6: 50.0}) == 4
+    assert reproduce._best_epoch({2: 68.1, 4: 68.0}) == 2
+
+
+def test_a_record_of_other_settings_is_refused_not_skipped_and_a_broken_one_is_named(study_env: Path) -> None:
+    variant = STUDIES["main"][0]
+    path = record_path(variant, 0, TINY)
+    path.parent.mkdir(parents=True)
+    stale = {"variant": {**dataclasses.asdict(variant), "cfg_options": ["MODEL.OLD=1"]}, "seed": 0,
+             "budget": dataclasses.asdict(TINY)}
+    path.write_text(json.dumps(stale))
+    data = study_env / "data" / "synth_ir"
+    with pytest.raises(ConfigError, match=r"ostrack__seed0__2x32v1\.json: made with other settings than variant "
+                                          "'ostrack'"):
+        complete_run(variant, 0, TINY, data, study_env / "out")
+    assert load_records(variant, TINY) == [] and not (study_env / "out").exists()
+    path.write_text('{"variant": ')
+    with pytest.raises(DataError, match=r"ostrack__seed0__2x32v1\.json: not a readable run record"):
+        load_records(variant, TINY)
+    path.write_text("[1, 2]")
+    with pytest.raises(DataError, match="not a run record"):
+        complete_run(variant, 0, TINY, data, study_env / "out")
+
+
+def test_reproduce_checks_its_options_before_it_generates_a_benchmark(tmp_path: Path) -> None:
+    data = tmp_path / "synth"
+    for options, message in ((["--variants", "nope"], "--variants: nope not in study 'main'"),
+                             (["--jobs", "0"], "--jobs must be at least 1"),
+                             (["--seeds", "1,1"], "seed 1 given more than once"),
+                             (["--eval_every", "0"], "--eval_every must be >= 1")):
+        done = subprocess.run([sys.executable, str(REPO_ROOT / "tracking" / "reproduce.py"), "--study", "main",
+                               "--data", str(data), *options], capture_output=True, text=True, check=False)
+        assert done.returncode == 2 and message in done.stderr and done.stderr.strip().count("\n") == 0
+        assert not data.exists()

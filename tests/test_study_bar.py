@@ -11,9 +11,9 @@ import pytest
 
 from lib.registry import REPO_ROOT
 from lib.study import reproduce
-from lib.study.bar import BarCheck, bar_table, budget_table, check_bar, paired_gap, plateau_gain
+from lib.study.bar import BarCheck, Plateau, bar_table, budget_table, check_bar, paired_gap, plateau_gain
 from lib.study.cli import parse_budget
-from lib.study.reproduce import DECODING_RULES, Budget, parse_rules, record_path
+from lib.study.reproduce import DECODING_RULES, Budget, PairedGap, parse_rules, record_path, signed_points
 from lib.study.studies import BAR_ROWS, Variant
 from lib.utils.errors import ConfigError
 
@@ -47,6 +47,16 @@ def test_a_gap_that_rounds_onto_its_threshold_shows_which_side_it_is_on() -> Non
     assert paired_gap({0: 75.0}, {0: 70.0}).text(5.0) == "+5.0 (1 seed)"  # on the margin exactly: it is met
     assert paired_gap({0: 70.0}, {0: 70.3}).text(0.0) == "-0.3 (1 seed)"
     assert paired_gap({0: 1.0}, {1: 1.0}).text(5.0) == "- (no common seed)"
+
+
+def test_a_mean_on_its_threshold_up_to_float_rounding_counts_as_on_it() -> None:
+    on_margin = PairedGap((0, 1, 2), 4.999999999999997)  # e.g. three differences of tenths summed in float
+    assert on_margin.at_least(5.0, 3) and on_margin.text(5.0) == "+5.0 (3 seeds)"
+    assert not PairedGap((0,), 4.99999999).at_least(5.0, 1)
+    assert not PairedGap((0,), 3e-12).above(0.0) and PairedGap((0,), 1e-8).above(0.0)
+    assert signed_points(4.9999999, 5.0) == "+4.9999999" and signed_points(-0.04, 0.0) == "-0.04"
+    plateau = Plateau({0: 1.0000000000000036, 1: -2.0}, {}, tolerance=1.0)
+    assert plateau.holds and not Plateau({0: 1.04}, {}, tolerance=1.0).holds
 
 
 def _write(variant: Variant, seed: int, test: float, holdout: float, val_auc: dict[str, float],
@@ -118,7 +128,14 @@ def test_the_plateau_is_the_baselines_over_all_its_seeds(records: Path) -> None:
     assert check.plateau.uses_large_val and check.plateau.large_val_gains[0] == pytest.approx(-0.2) and check.met
     _write(baseline, 2, 62.0, 50.0, RISING)  # one run without the larger val curve: the study's curves decide
     assert not _check().plateau.uses_large_val and _failed(_check()) == ["plateau"]
+    _write(baseline, 2, 62.0, 50.0, RISING, {"large_val": {"large_val_auc": FLAT, "epoch": 8,
+                                                             "large_val": {"root": "val8", "sequences": 8}}})
+    _write(baseline, 0, 60.0, 50.0, RISING, {"large_val": {"large_val_auc": FLAT, "epoch": 8,
+                                                             "large_val": {"root": "val40", "sequences": 40}}})
+    with pytest.raises(ConfigError, match=r"one benchmark, got seed 0: val40 \(40 sequences\), seed 2: val8"):
+        _check()
     record_path(baseline, 7).unlink()
+    record_path(baseline, 0).unlink()
     _write(baseline, 1, 61.0, 50.0, {"12": 60.0})
     with pytest.raises(ConfigError, match=r"ostrack__seed1\.json: a val curve needs two"):
         _check()
@@ -152,6 +169,10 @@ def test_the_table_lists_every_setting_with_records_and_the_failed_conditions(re
         bar_table(Budget(), [])
     with pytest.raises(ConfigError, match="no records with budget 24 epochs"):
         bar_table(Budget(epochs=24))
+    _write(ROWS[0], 0, 60.0, 50.0, {**FLAT, "12": 66.04})  # a gain of +1.04: shown with the digits that fail it
+    plateau_table, _, note = bar_table(Budget(), [None, DECODING_RULES["no_window"]]).split("\n\n")
+    assert "| +1.04, -0.2, -0.2 " in plateau_table and "| no (study's val split)" in plateau_table
+    assert note == "Not scored at this budget for two rows of any setting: no_window."
 
 
 def test_the_budget_table_pairs_each_budget_with_the_one_before(records: Path) -> None:
@@ -193,7 +214,9 @@ def test_parse_rules_maps_names_and_refuses_unknown_ones() -> None:
 def test_the_cli_fails_with_one_line_on_bad_options() -> None:
     for options, message in ((["--epochs", "7"], "7 epochs"), (["--min_seeds", "0"], "--min_seeds"),
                              (["--rules", "default,best"], "unknown rule 'best'"),
-                             (["--budgets", "24x2048v2,36x"], "budget '36x'")):
+                             (["--budgets", "24x2048v2,36x"], "budget '36x'"),
+                             (["--budgets", "24x2048v2,24x2048v2"], "more than once"),
+                             (["--eval_every", "0"], "--eval_every must be >= 1")):
         proc = subprocess.run([sys.executable, "tracking/study_bar.py", *options], cwd=REPO_ROOT,
                               capture_output=True, text=True)
         assert proc.returncode == 2 and proc.stderr.strip().count("\n") == 0 and message in proc.stderr

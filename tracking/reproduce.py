@@ -28,8 +28,8 @@ import _init_paths  # noqa: F401
 from lib.registry import REPO_ROOT
 from lib.study.pipeline import BENCHMARK_FRAMES, BENCHMARK_SPLITS, ensure_benchmark
 from lib.study.cli import add_budget_arguments, budget_from_args
-from lib.study.reproduce import (DECODING_RULES, SPLIT_CROSSOVER, parse_rules, parse_seeds, run_study,
-                                 write_tables)
+from lib.study.reproduce import (DECODING_RULES, SPLIT_CROSSOVER, check_study_options, parse_rules, parse_seeds,
+                                 run_study, write_tables)
 from lib.study.studies import STUDIES
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
@@ -70,12 +70,14 @@ def main() -> int:
         print(write_tables(args.study, budget).read_text())
         return 0
     seeds = parse_seeds(args.seeds)
-    if not seeds or args.epochs < 1 or args.samples_per_epoch < 1 or args.eval_every < 1:
-        raise ConfigError("--seeds needs a seed; --epochs, --samples_per_epoch, --eval_every must be positive")
+    if not seeds:
+        raise ConfigError("--seeds needs a seed")
     rules = [rule for rule in parse_rules(args.rules, allow_default=False) if rule is not None]
     needs_large_val = [rule.name for rule in rules if rule.epoch == "large_val"]
     if needs_large_val and not args.large_val:
         raise ConfigError(f"--rules {', '.join(needs_large_val)}: needs --large_val DIR (a larger val benchmark)")
+    only = [v.strip() for v in args.variants.split(",") if v.strip()]
+    check_study_options(args.study, only, args.jobs)
     data = Path(args.data).resolve() if args.data else env_settings().synth_ir_dir
     ensure_benchmark(data, BENCHMARK_SPLITS, BENCHMARK_FRAMES, seed=0)
     holdout = Path(args.holdout).resolve() if args.holdout else None
@@ -90,7 +92,7 @@ def main() -> int:
                          crossover=SPLIT_CROSSOVER["holdout_invert"])
     logging.getLogger("lib.study").info("study %s, seeds %s", args.study, seeds)
     tables = run_study(args.study, seeds, budget, data, Path(args.out).resolve(), args.threads,
-                       [v for v in args.variants.split(",") if v.strip()], holdout,
+                       only, holdout,
                        rules, large_val, holdout_invert, args.jobs)
     print(tables.read_text())
     return 0

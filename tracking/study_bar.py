@@ -32,7 +32,8 @@ def parse_args() -> argparse.Namespace:
                         help="largest val AUC gain of the last third of the evaluations that counts as a plateau")
     parser.add_argument("--budgets", default="",
                         help="comma-separated budgets <epochs>x<samples>v<eval_every>, e.g. 24x2048v2,36x2048v2: "
-                             "compare the rows' last checkpoints across them instead")
+                             "compare the rows' last checkpoints across them instead (the budget options, "
+                             "--rules and the bar's thresholds are not used then)")
     return parser.parse_args()
 
 
@@ -44,6 +45,8 @@ def main() -> int:
     if args.budgets:
         variants = {variant.name: variant for rows in BAR_ROWS.values() for variant in rows}
         budgets = [parse_budget(item.strip()) for item in args.budgets.split(",") if item.strip()]
+        if len(set(budgets)) < len(budgets):
+            raise ConfigError(f"--budgets: a budget is given more than once in {args.budgets!r}")
         print(budget_table(list(variants.values()), budgets))
         return 0
     rules = parse_rules(args.rules)

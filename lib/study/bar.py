@@ -23,9 +23,9 @@ import statistics
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-from lib.study.reproduce import (DEFAULT_RULE_LABEL, Budget, DecodingRule, PairedGap, aucs_by_split,
-                                 large_val_curve, load_records, paired_gap, record_path, rule_aucs,
-                                 seed_count)
+from lib.study.reproduce import (AUC_DECIMALS, DEFAULT_RULE_LABEL, Budget, DecodingRule, PairedGap,
+                                 aucs_by_split, large_val_curve, load_records, paired_gap, record_path, rule_aucs,
+                                 seed_count, signed_points)
 from lib.study.studies import BAR_ROWS, Variant
 from lib.test.analysis.report import markdown_table
 from lib.utils.errors import ConfigError
@@ -63,7 +63,8 @@ class Plateau:
     def holds(self) -> bool:
         """Every deciding gain at most ``tolerance``; False without any baseline record."""
         deciding = self.large_val_gains if self.uses_large_val else self.gains
-        return bool(deciding) and all(gain <= self.tolerance for gain in deciding.values())
+        return bool(deciding) and all(round(gain - self.tolerance, AUC_DECIMALS) <= 0
+                                      for gain in deciding.values())
 
 
 def baseline_plateau(baseline: Variant, records: Sequence[dict[str, Any]], budget: Budget,
@@ -71,18 +72,27 @@ def baseline_plateau(baseline: Variant, records: Sequence[dict[str, Any]], budge
     """The :class:`Plateau` of ``records``, the baseline's runs with ``budget``.
 
     Raises:
-        ConfigError: a record's val curve has fewer than two evaluations (names the record).
+        ConfigError: a record's val curve has fewer than two evaluations (names the record); the records' larger
+            val curves come from benchmarks of different names or sizes.
     """
     gains: dict[int, float] = {}
     large: dict[int, float] = {}
+    benchmarks: dict[int, tuple[str, int]] = {}
     for record in records:
         try:
             gains[record["seed"]] = plateau_gain(record["val_auc"])
             curve = large_val_curve(record)
             if curve is not None:
                 large[record["seed"]] = plateau_gain(curve)
+                source = record["rules"]["large_val"].get("large_val", {})
+                if "root" in source:
+                    benchmarks[record["seed"]] = source["root"], source.get("sequences")
         except ConfigError as err:
             raise ConfigError(f"{record_path(baseline, record['seed'], budget)}: {err}") from err
+    if len(set(benchmarks.values())) > 1:
+        found = ", ".join(f"seed {seed}: {root} ({count} sequences)" for seed, (root, count) in benchmarks.items())
+        raise ConfigError(f"{baseline.name}: the larger val curves of one budget must come from one benchmark, got "
+                          f"{found}")
     return Plateau(gains, large, tolerance)
 
 
@@ -135,8 +145,9 @@ def check_bar(setting: str, rows: tuple[Variant, Variant, Variant], budget: Budg
     return checks
 
 
-def _gains(gains: dict[int, float]) -> str:
-    return ", ".join(f"{gains[seed]:+.1f}" for seed in sorted(gains)) or "-"
+def _gains(gains: dict[int, float], tolerance: float) -> str:
+    """The plateau gains by seed, each with the decimals that show its side of ``tolerance``."""
+    return ", ".join(signed_points(gains[seed], tolerance) for seed in sorted(gains)) or "-"
 
 
 def _check_rules(rules: Sequence[DecodingRule | None]) -> None:
@@ -153,23 +164,24 @@ def bar_table(budget: Budget, rules: Sequence[DecodingRule | None] = (None,), ma
               min_seeds: int = 3, tolerance: float = 1.0) -> str:
     """Markdown, two tables for the settings of :data:`BAR_ROWS` with records of ``budget``: per setting the
     baseline's plateau gains and verdict; per setting, rule and split the three paired gaps and which of the
-    bar's conditions fail.
+    bar's conditions fail; then a line naming the rules of ``rules`` that no setting has scores of.
 
     Raises:
         ConfigError: no rule, a rule that does not apply to every row, or no setting with two rows that share a
             seed at this budget.
     """
     _check_rules(rules)
-    plateaus, table = [], []
+    plateaus, table, scored_rules = [], [], set()
     for setting, rows in BAR_ROWS.items():
         checks = check_bar(setting, rows, budget, rules, margin, min_seeds, tolerance)
         if not checks:
             continue
         plateau = checks[0].plateau
         curve = "larger val benchmark" if plateau.uses_large_val else "study's val split"
-        plateaus.append([setting, ",".join(map(str, sorted(plateau.gains))) or "-", _gains(plateau.gains),
-                         _gains(plateau.large_val_gains), f"{'yes' if plateau.holds else 'no'} ({curve})"])
+        plateaus.append([setting, ",".join(map(str, sorted(plateau.gains))) or "-", _gains(plateau.gains, tolerance),
+                         _gains(plateau.large_val_gains, tolerance), f"{'yes' if plateau.holds else 'no'} ({curve})"])
         for check in checks:
+            scored_rules.add(check.rule)
             failed = [name for name, holds in check.conditions.items() if not holds]
             table.append([setting, DEFAULT_RULE_LABEL if check.rule is None else check.rule.label,
                           SPLIT_LABELS[check.split], check.full_vs_baseline.text(margin),
@@ -182,7 +194,11 @@ def bar_table(budget: Budget, rules: Sequence[DecodingRule | None] = (None,), ma
                       "the same on the larger val benchmark", f"plateau (every gain <= {tolerance:g})"]
     header = ["setting", "checkpoint and decoding", "split", "CMRTrack - baseline", "CMRTrack - w/o cf",
               "w/o cf - baseline", "bar met"]
-    return "\n\n".join([markdown_table(plateau_header, plateaus), markdown_table(header, table)])
+    parts = [markdown_table(plateau_header, plateaus), markdown_table(header, table)]
+    unscored = [rule.name for rule in rules if rule is not None and rule not in scored_rules]
+    if unscored:
+        parts.append(f"Not scored at this budget for two rows of any setting: {', '.join(unscored)}.")
+    return "\n\n".join(parts)
 
 
 END_SPLITS = {"large_val": "larger val benchmark", "test": "test split", "holdout": "held-out set"}

@@ -17,6 +17,14 @@ def add_budget_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def budget_from_args(args: argparse.Namespace) -> Budget:
+    """The :class:`Budget` of the options of :func:`add_budget_arguments`.
+
+    Raises:
+        ConfigError: a number is below 1.
+    """
+    if min(args.epochs, args.samples_per_epoch, args.eval_every) < 1:
+        raise ConfigError(f"--epochs, --samples_per_epoch and --eval_every must be >= 1, got {args.epochs}, "
+                          f"{args.samples_per_epoch} and {args.eval_every}")
     return Budget(args.epochs, args.samples_per_epoch, args.eval_every)
 
 

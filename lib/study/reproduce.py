@@ -52,6 +52,7 @@ RESULTS_DIR = REPO_ROOT / "docs" / "results"
 METRICS = ("auc", "p", "p_norm", "sa")
 SEQUENCE_AUC = "sequence_auc"  # the key of a split's per-sequence AUCs in a record (see :func:`score_results`)
 AUC_TOLERANCE = 1e-6  # how far result files may score from their record's AUC (points) and still be its runs'
+AUC_DECIMALS = 9  # AUCs and their means are compared rounded to this many decimals: equal sums in another order tie
 HOLDOUT_RUN_ID = 60  # results of the held-out set go to <config>_060/ beside the val passes' <config>_<epoch>/
 LARGE_VAL_RUN_ID = 1000  # the larger val benchmark's pass of epoch e goes to <config>_<1000 + e>/
 LAST_EPOCH_RUN_ID = 74
@@ -127,12 +128,16 @@ def parse_seeds(text: str) -> list[int]:
     """``"0,1,2"`` -> ``[0, 1, 2]`` (empty items ignored) for a ``--seeds`` option.
 
     Raises:
-        ConfigError: an item is not an integer.
+        ConfigError: an item is not an integer, or a seed is given twice (two runs would share one folder).
     """
     try:
-        return [int(item) for item in text.split(",") if item.strip()]
+        seeds = [int(item) for item in text.split(",") if item.strip()]
     except ValueError as err:
         raise ConfigError(f"--seeds: expected comma-separated integers, got {text!r}") from err
+    repeated = sorted({seed for seed in seeds if seeds.count(seed) > 1})
+    if repeated:
+        raise ConfigError(f"--seeds: seed {', '.join(map(str, repeated))} given more than once in {text!r}")
+    return seeds
 
 
 def parse_rules(text: str, allow_default: bool = True) -> list[DecodingRule | None]:
@@ -192,8 +197,9 @@ def require_checkpoint(run: Run, epoch: int, path: Path, purpose: str) -> None:
 
 
 def _best_epoch(val_auc: dict[int, float]) -> int:
-    """The epoch with the highest val AUC; a tie goes to the later epoch."""
-    return max(val_auc, key=lambda e: (val_auc[e], e))
+    """The epoch with the highest val AUC; a tie (equal to :data:`AUC_DECIMALS` decimals, so that two equal AUCs
+    summed in another order still tie) goes to the later epoch."""
+    return max(val_auc, key=lambda e: (round(val_auc[e], AUC_DECIMALS), e))
 
 
 def _val_curve(run: Run, budget: Budget, root: Path, run_id_offset: int, threads: int) -> tuple[dict[int, float], int]:
@@ -247,11 +253,13 @@ def score_holdout(variant: Variant, seed: int, budget: Budget, holdout_root: Pat
     results go to the folder of run id ``HOLDOUT_RUN_IDS[split]``.
 
     Raises:
-        ConfigError: the record's checkpoint is not under ``out_root`` (a clone that did not train the run).
+        ConfigError: the record's checkpoint is not under ``out_root`` (a clone that did not train the run); the
+            record's scores of ``split`` are of a benchmark of another name than ``holdout_root``.
     """
     path = record_path(variant, seed, budget)
-    record = json.loads(path.read_text())
+    record = read_record(path)
     if split in record:
+        _check_root(path, f"its {SPLIT_NAMES[split]}", record[split].get("root"), holdout_root)
         return record
     run = study_run(variant, seed, budget, out_root)
     require_checkpoint(run, record["chosen_epoch"], path, f"the {SPLIT_NAMES[split]}")
@@ -262,6 +270,13 @@ def score_holdout(variant: Variant, seed: int, budget: Budget, holdout_root: Pat
     atomic_write_json(path, record, indent=1)
     LOGGER.info("%s seed %d: %s AUC %.1f", variant.name, seed, split, record[split]["auc"])
     return record
+
+
+def _check_root(path: Path, what: str, stored: str | None, root: Path | None) -> None:
+    """ConfigError naming the record ``path`` where ``what`` was scored on a benchmark folder named ``stored`` and
+    the command now gives ``root`` of another name (None: the command gives none, nothing to compare)."""
+    if root is not None and stored is not None and stored != root.name:
+        raise ConfigError(f"{path}: {what} was scored on {stored}, not on {root.name} as given now")
 
 
 def _rule_epoch(record: dict[str, Any], rule: DecodingRule | None, scored: dict[str, Any]) -> int | None:
@@ -363,7 +378,7 @@ def store_sequence_aucs(variant: Variant, seed: int, budget: Budget, out_root: P
     and the result files are under ``out_root`` (records written before the key existed); returns how many entries
     were added. Checked and raised as :func:`sequence_aucs`."""
     path = record_path(variant, seed, budget)
-    record = json.loads(path.read_text())
+    record = read_record(path)
     rules = [None] + [DECODING_RULES[name] for name in record.get("rules", {}) if name in DECODING_RULES]
     added = 0
     for split, root in roots.items():
@@ -404,13 +419,21 @@ def score_rule(variant: Variant, seed: int, budget: Budget, rule: DecodingRule, 
 
     Raises:
         ConfigError: ``rule`` does not apply to the variant's tracker; a split is missing and a checkpoint it
-            needs is not under ``out_root``; a ``large_val`` rule is not scored yet and ``large_val_root`` is None.
+            needs is not under ``out_root``; a ``large_val`` rule is not scored yet and ``large_val_root`` is None;
+            the record's entry of ``rule`` was scored with other options or on benchmarks of other names.
     """
     if variant.script not in rule.scripts:
         raise ConfigError(f"decoding rule {rule.name!r} applies to {', '.join(rule.scripts)}, not {variant.script}")
     path = record_path(variant, seed, budget)
-    record = json.loads(path.read_text())
+    record = read_record(path)
     scored = dict(record.get("rules", {}).get(rule.name, {}))
+    if scored and tuple(scored.get("options", ())) != rule.options:
+        raise ConfigError(f"{path}: rule {rule.name!r} was scored with options {scored.get('options')}, not "
+                          f"{list(rule.options)} as defined now")
+    _check_root(path, f"rule {rule.name!r}'s checkpoint choice", scored.get("large_val", {}).get("root"),
+                large_val_root)
+    if "holdout" in scored:
+        _check_root(path, f"rule {rule.name!r}'s held-out set", scored["holdout"].get("root"), holdout_root)
     splits = {"val": ("synth_ir_val", data_root), "test": ("synth_ir_test", data_root)}
     if holdout_root is not None:
         splits["holdout"] = ("synth_ir_test", holdout_root)
@@ -445,8 +468,14 @@ def complete_run(variant: Variant, seed: int, budget: Budget, data_root: Path, o
     whatever its record lacks: the held-out scores with ``holdout_root`` (:func:`score_holdout`), those of
     ``holdout_invert_root`` (as ``"holdout_invert"``) and every rule of ``rules`` that applies to its tracker
     (:func:`score_rule`, a ``large_val`` rule on ``large_val_root``), and the per-sequence AUCs that a record
-    written before they were kept lacks, from its result files (:func:`store_sequence_aucs`)."""
-    if record_path(variant, seed, budget).is_file():
+    written before they were kept lacks, from its result files (:func:`store_sequence_aucs`).
+
+    Raises:
+        ConfigError: the run's record was made with other settings than ``variant``'s and ``budget``'s now.
+    """
+    path = record_path(variant, seed, budget)
+    if path.is_file():
+        check_record_settings(path, read_record(path), variant, budget)
         LOGGER.info("%s seed %d: record found, skipped", variant.name, seed)
     else:
         LOGGER.info("%s seed %d: training %s/%s %s", variant.name, seed, variant.script, variant.config,
@@ -493,6 +522,21 @@ def _complete_in_parallel(runs: list[tuple[Variant, int]], jobs: int, arguments:
                 raise error
 
 
+def check_study_options(study: str, only: Sequence[str], jobs: int) -> list[Variant]:
+    """The variants of ``study``, after checking the options of :func:`run_study` that name them.
+
+    Raises:
+        ConfigError: a name of ``only`` is not a variant of ``study``, or ``jobs`` < 1.
+    """
+    variants = get_study(study)
+    unknown = sorted(set(only) - {v.name for v in variants})
+    if unknown:
+        raise ConfigError(f"--variants: {', '.join(unknown)} not in study {study!r}")
+    if jobs < 1:
+        raise ConfigError(f"--jobs must be at least 1, got {jobs}")
+    return variants
+
+
 def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out_root: Path,
               threads: int = 0, only: Sequence[str] = (), holdout_root: Path | None = None,
               rules: Sequence[DecodingRule] = (), large_val_root: Path | None = None,
@@ -501,12 +545,7 @@ def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out
     again), then rebuild its table and return its path. Runs go seed by seed so that an interrupted study holds
     complete seeds; with ``jobs`` > 1 that many are trained at once (:func:`_complete_in_parallel`). ``only``
     restricts the study to those variant names."""
-    variants = get_study(study)
-    unknown = sorted(set(only) - {v.name for v in variants})
-    if unknown:
-        raise ConfigError(f"--variants: {', '.join(unknown)} not in study {study!r}")
-    if jobs < 1:
-        raise ConfigError(f"--jobs must be at least 1, got {jobs}")
+    variants = check_study_options(study, only, jobs)
     runs = [(variant, seed) for seed in seeds for variant in variants if not only or variant.name in only]
     arguments = {"budget": budget, "data_root": data_root, "out_root": out_root, "threads": threads,
                  "holdout_root": holdout_root, "rules": tuple(rules), "large_val_root": large_val_root,
@@ -519,14 +558,47 @@ def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out
     return write_tables(study, budget)
 
 
+def read_record(path: Path) -> dict[str, Any]:
+    """The run record at ``path``.
+
+    Raises:
+        DataError: the file is not a JSON object with a ``variant`` and a ``budget`` (names the file).
+    """
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise DataError(f"{path}: not a readable run record ({err})") from err
+    if not isinstance(record, dict) or not {"variant", "budget"} <= set(record):
+        raise DataError(f"{path}: not a run record (a JSON object with 'variant' and 'budget')")
+    return record
+
+
+def _same_settings(record: dict[str, Any], variant: Variant, budget: Budget) -> bool:
+    """Whether ``record`` was made by ``variant``'s current definition (script, config, options) with ``budget``."""
+    made_by = record["variant"]
+    return (made_by.get("script") == variant.script and made_by.get("config") == variant.config
+            and tuple(made_by.get("cfg_options", ())) == variant.cfg_options and record["budget"] == asdict(budget))
+
+
+def check_record_settings(path: Path, record: dict[str, Any], variant: Variant, budget: Budget) -> None:
+    """ConfigError naming ``path`` unless its ``record`` was made with ``variant``'s and ``budget``'s settings: a
+    study must not skip a run because a record of other settings has its name."""
+    if not _same_settings(record, variant, budget):
+        raise ConfigError(f"{path}: made with other settings than variant {variant.name!r} has now "
+                          f"({record['variant'].get('cfg_options')} at {record['budget']}); move it away to train "
+                          "the run again")
+
+
 def load_records(variant: Variant, budget: Budget = Budget()) -> list[dict[str, Any]]:
-    """The finished runs of ``variant`` with ``budget`` whose settings equal its current definition, by seed."""
+    """The finished runs of ``variant`` with ``budget`` whose settings equal its current definition, by seed.
+
+    Raises:
+        DataError: a record of the variant is unreadable (see :func:`read_record`).
+    """
     records = []
     for path in sorted((RESULTS_DIR / "runs").glob(f"{variant.name}__seed*.json")):
-        record = json.loads(path.read_text())
-        if record["variant"]["script"] == variant.script and record["variant"]["config"] == variant.config \
-                and tuple(record["variant"]["cfg_options"]) == variant.cfg_options \
-                and record["budget"] == asdict(budget):
+        record = read_record(path)
+        if _same_settings(record, variant, budget):
             records.append(record)
     return sorted(records, key=lambda r: r["seed"])
 
@@ -538,10 +610,11 @@ def records_of_seeds(variant: Variant, budget: Budget, seeds: Sequence[int] = ()
         ConfigError: a requested seed has no record with ``budget``, or ``variant`` has none at all.
     """
     records = {record["seed"]: record for record in load_records(variant, budget)}
+    if not records:
+        raise ConfigError(f"{variant.name}: no record with this budget")
     missing = sorted(set(seeds) - set(records))
-    if missing or not records:
-        raise ConfigError(f"{variant.name}: no record with this budget for seed "
-                          f"{', '.join(map(str, missing)) if missing else 'any'}")
+    if missing:
+        raise ConfigError(f"{variant.name}: no record with this budget for seed {', '.join(map(str, missing))}")
     return {seed: records[seed] for seed in sorted(set(seeds) if seeds else set(records))}
 
 
@@ -567,27 +640,37 @@ class PairedGap:
     mean: float | None
 
     def above(self, threshold: float) -> bool:
-        """Strictly above ``threshold``, on at least one seed."""
-        return self.mean is not None and self.mean > threshold
+        """Strictly above ``threshold`` (compared to :data:`AUC_DECIMALS` decimals), on at least one seed."""
+        return self.mean is not None and round(self.mean - threshold, AUC_DECIMALS) > 0
 
     def at_least(self, threshold: float, min_seeds: int) -> bool:
-        """At or above ``threshold``, as a mean over at least ``min_seeds`` seeds."""
-        return self.mean is not None and len(self.seeds) >= min_seeds and self.mean >= threshold
+        """At or above ``threshold`` (compared to :data:`AUC_DECIMALS` decimals), as a mean over at least
+        ``min_seeds`` seeds."""
+        return (self.mean is not None and len(self.seeds) >= min_seeds
+                and round(self.mean - threshold, AUC_DECIMALS) >= 0)
 
     def __str__(self) -> str:
         return self.text()
 
     def text(self, threshold: float | None = None) -> str:
-        """``"+1.2 (3 seeds)"``; with as many more decimals (up to 6) as keep a mean off ``threshold`` that one
-        decimal would round onto it and so hide which side of it the mean lies (4.996 against a margin of 5 reads
-        ``"+4.996 (3 seeds)"``)."""
+        """``"+1.2 (3 seeds)"``, the mean as :func:`signed_points` writes it against ``threshold``."""
         if self.mean is None:
             return "- (no common seed)"
-        digits = 1
-        if threshold is not None and self.mean != threshold:
-            while digits < 6 and round(self.mean, digits) == threshold:
-                digits += 1
-        return f"{self.mean:+.{digits}f} ({seed_count(len(self.seeds))})"
+        return f"{signed_points(self.mean, threshold)} ({seed_count(len(self.seeds))})"
+
+
+def signed_points(value: float, threshold: float | None = None) -> str:
+    """``value`` (AUC points) as ``"+1.2"``; with as many more decimals (up to :data:`AUC_DECIMALS`) as keep a
+    value off ``threshold`` that one decimal would round onto it and so hide which side of it the value lies
+    (4.996 against a margin of 5 reads ``"+4.996"``); a value equal to it to that precision reads as it."""
+    if threshold is None:
+        return f"{value:+.1f}"
+    if round(value - threshold, AUC_DECIMALS) == 0:
+        return f"{threshold:+.1f}"
+    digits = 1
+    while digits < AUC_DECIMALS and round(value, digits) == threshold:
+        digits += 1
+    return f"{value:+.{digits}f}"
 
 
 def paired_gap(row: dict[int, float], reference: dict[int, float]) -> PairedGap:
