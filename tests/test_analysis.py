@@ -211,6 +211,11 @@ def test_read_json_and_text_results(tmp_path):
     text = read_result_file(tmp_path / "b.txt", num_frames=3)
     assert text.present.tolist() == [True, False, True] and text.boxes[2].tolist() == [1, 2, 3, 4]
     assert text.fps == pytest.approx(3.0)
+    (tmp_path / "c.txt").write_text("10,10,10,10\n0\n\n")  # a single number and a trailing empty line: absent
+    (tmp_path / "times").mkdir()
+    (tmp_path / "times" / "c_time.txt").write_text("0.5\n0.5\n0.5\n")  # the official toolkit's place
+    trailing = read_result_file(tmp_path / "c.txt", num_frames=3)
+    assert trailing.present.tolist() == [True, False, False] and trailing.fps == pytest.approx(2.0)
 
 
 def test_xyxy_conversion(tmp_path):
@@ -221,9 +226,13 @@ def test_xyxy_conversion(tmp_path):
 
 @pytest.mark.parametrize("content, message", [
     (json.dumps({"res": [GT, GT]}), "holds 2 frames but the sequence has 3"),
-    ('{"res": [[10, 10, 10, 10], [NaN, 1, 2, 3], []]}', "frame 1 holds NaN"),
-    ("10,10,10,10\n1,2,nan,4\n\n", "frame 1 holds NaN"),
+    ('{"res": [[10, 10, 10, 10], [NaN, 1, 2, 3], []]}', "frame 1 holds a value that is not a finite number"),
+    ("10,10,10,10\n1,2,inf,4\n\n", "frame 1 holds a value that is not a finite number"),
     (json.dumps({"res": [GT, [1, 2], []]}), "frame 1 must be [x, y, w, h] or empty"),
+    ("10,10,10,10\nabc\n\n", "frame 1 holds a value that is not a finite number: ['abc']"),
+    ("10,10,10,10\n\nnan\n", "frame 2 holds a value that is not a finite number"),
+    (json.dumps({"res": [GT, [], [[1], [2], [3], [4]]]}), "frame 2 holds a value that is not a finite number"),
+    (json.dumps({"res": [GT, ["x"], []]}), "frame 1 holds a value"),
     (json.dumps({"boxes": []}), "'res'"),
 ])
 def test_bad_result_files_are_refused(tmp_path, content, message):
@@ -232,6 +241,16 @@ def test_bad_result_files_are_refused(tmp_path, content, message):
     with pytest.raises(DataError, match=str(path).replace("/", ".")) as err:
         read_result_file(path, num_frames=3)
     assert message in str(err.value)
+
+
+def test_time_files_are_checked_against_the_result_file(tmp_path):
+    path = write_json(tmp_path / "s.txt", [GT, GT])
+    (tmp_path / "s_time.txt").write_text("0.1\n0.1\n0.1\n")
+    with pytest.raises(DataError, match=r"s_time\.txt: holds 3 times but s\.txt has 2 frames"):
+        read_result_file(path)
+    (tmp_path / "s_time.txt").write_bytes(b"\xff\xfe0.1\n")
+    with pytest.raises(DataError, match=r"s_time\.txt: not a text file"):
+        read_result_file(path)
 
 
 def test_missing_result_file(tmp_path):
@@ -358,6 +377,10 @@ def test_evaluate_trackers_on_tiny_dataset(tiny_antiuav, tmp_path):
     assert report.trackers["a"].overall_fps == pytest.approx(100.0)
     assert report.trackers["b"].overall.auc < report.trackers["a"].overall.auc
     assert report.groups["OV"] == ["seq_000"] and report.groups["OC"] == ["seq_001"]
+    for seq in seqs:
+        (b / f"{seq.name}.txt").write_text("abc\n")
+    with pytest.raises(DataError, match=r"2 left out; the first: .*seq_000\.txt: frame 0 holds a value"):
+        evaluate_trackers(seqs, {"a": a, "b": b}, baseline="a", allow_missing=True)
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:

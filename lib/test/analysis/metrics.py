@@ -91,8 +91,8 @@ def centres(boxes: np.ndarray) -> np.ndarray:
 def centre_error(pred: np.ndarray, gt: np.ndarray, normalized: bool = False) -> np.ndarray:
     """(N,) Euclidean centre distance; -1 where the gt is not all-positive.
 
-    ``normalized`` divides the offset by the gt width and height (each at least 1), as pytracking's normalised
-    precision.
+    ``normalized`` divides the offset by the gt width and height (each at least 1), as the Anti-UAV410 toolkit's
+    ``normalized_center_error``.
     """
     offset = centres(pred) - centres(gt)
     if normalized:

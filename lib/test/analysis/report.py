@@ -324,6 +324,9 @@ def evaluate_trackers(sequences: Seq[Any], results: Mapping[str, str | Path] | S
         predictions[source.name], bad = load_tracker_results(source, sequences, xyxy, allow_missing)
         for seq, why in bad.items():
             reasons.setdefault(seq, why)
+    if sequences and len(reasons) == len(sequences):
+        first = next(iter(reasons.values()))
+        raise DataError(f"no sequence has results for every tracker ({len(reasons)} left out; the first: {first})")
     attributes = load_attributes(sequences, att_dir) if att_dir is not None else None
     name = dataset if dataset is not None else (getattr(sequences[0], "dataset", "") if sequences else "")
     report = evaluate_predictions(sequences, predictions, baseline, attributes, name, allow_missing)

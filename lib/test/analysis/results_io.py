@@ -4,8 +4,10 @@ A result folder holds, per sequence, ``<seq>.txt`` and optionally ``<seq>_time.t
 
 - ``<seq>.txt`` is JSON ``{"res": [[x, y, w, h] or [] per frame]}`` (what our trackers write), or plain text with one
   frame per line, values separated by commas, spaces or tabs (what the official toolkit also reads). An empty entry
-  (``[]``, a single value, or an empty text line) is an empty prediction: the tracker says the target is absent.
-- ``<seq>_time.txt`` holds one per-frame time in seconds per line; fps = frames / total time.
+  (``[]``, a single number, or an empty text line, trailing ones included) is an empty prediction: the tracker says
+  the target is absent.
+- ``<seq>_time.txt`` (or ``times/<seq>_time.txt``, the official toolkit's place) holds one per-frame time in seconds
+  per line; fps = frames / total time.
 
 Trackers are named ``script:config`` (folder ``<results_dir>/<script>/<config>/<dataset>/``) or ``NAME=DIR``.
 """
@@ -66,8 +68,8 @@ def _entries_from_json(data: Any, source: Path) -> list[Any]:
 
 
 def _entries_from_text(text: str) -> list[list[str]]:
-    lines = text.rstrip().splitlines()
-    return [[t for t in _SPLIT.split(line.strip()) if t] for line in lines]
+    """One entry per line, empty lines included (an empty prediction), trailing ones too."""
+    return [[t for t in _SPLIT.split(line.strip()) if t] for line in text.splitlines()]
 
 
 def _entries(path: Path) -> list[Any]:
@@ -83,11 +85,22 @@ def _entries(path: Path) -> list[Any]:
     return _entries_from_text(text)
 
 
+def _as_numbers(entry: Any) -> np.ndarray | None:
+    """``entry`` (a list of numbers or number strings) as a 1-D float array, or None where a value of it is not a
+    finite number (a string that is none, NaN, infinity, a nested list)."""
+    try:
+        values = np.asarray(entry, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
+    return values if values.ndim == 1 and np.isfinite(values).all() else None
+
+
 def entries_to_arrays(entries: list[Any], source: str) -> tuple[np.ndarray, np.ndarray]:
-    """Turn per-frame entries (4 numbers, or 0/1 values for an empty prediction) into ``(boxes, present)``.
+    """Turn per-frame entries (4 numbers, or none or one number for an empty prediction) into ``(boxes, present)``.
 
     Raises:
-        DataError: an entry of 2 or 3 values, a non-number, NaN or infinity; the message names ``source`` and frame.
+        DataError: an entry of 2, 3 or more than 4 values, or a value that is not a finite number; the message names
+            ``source`` and the first such frame.
     """
     lengths = np.fromiter((len(e) if isinstance(e, (list, tuple)) else -1 for e in entries), dtype=np.int64,
                           count=len(entries))
@@ -96,15 +109,12 @@ def entries_to_arrays(entries: list[Any], source: str) -> tuple[np.ndarray, np.n
         raise DataError(f"{source}: frame {bad[0]} must be [x, y, w, h] or empty, got {entries[bad[0]]!r}")
     present = lengths == 4
     boxes = np.zeros((len(entries), 4), dtype=np.float64)
-    if np.any(present):
-        try:
-            boxes[present] = np.array([e for e, p in zip(entries, present) if p], dtype=np.float64)
-        except (TypeError, ValueError) as err:
-            raise DataError(f"{source}: a box holds a non-number ({err})") from err
-    finite = np.isfinite(boxes).all(axis=1)
-    if not finite.all():
-        frame = int(np.flatnonzero(~finite)[0])
-        raise DataError(f"{source}: frame {frame} holds NaN or infinity: {entries[frame]!r}")
+    valued = np.flatnonzero(lengths > 0)
+    flat = _as_numbers([value for frame in valued for value in entries[frame]])
+    if flat is None or flat.size != int(lengths[valued].sum()):
+        frame = next(int(f) for f in valued if _as_numbers(entries[f]) is None)
+        raise DataError(f"{source}: frame {frame} holds a value that is not a finite number: {entries[frame]!r}")
+    boxes[present] = flat[np.repeat(lengths[valued] == 4, lengths[valued])].reshape(-1, 4)
     return boxes, present
 
 
@@ -118,8 +128,13 @@ def xyxy_to_xywh(boxes: np.ndarray, present: np.ndarray) -> np.ndarray:
 
 
 def read_times(path: Path) -> np.ndarray:
-    """Per-frame times (seconds) from a ``<seq>_time.txt`` file; negative or non-finite values raise DataError."""
-    tokens = [t for t in _SPLIT.split(path.read_text().strip()) if t]
+    """Per-frame times (seconds) from a ``<seq>_time.txt`` file; an undecodable file, a non-number, a negative or
+    non-finite value raise DataError."""
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError as err:
+        raise DataError(f"{path}: not a text file ({err})") from err
+    tokens = [t for t in _SPLIT.split(text.strip()) if t]
     try:
         times = np.array(tokens, dtype=np.float64)
     except ValueError as err:
@@ -130,7 +145,7 @@ def read_times(path: Path) -> np.ndarray:
 
 
 def read_result_file(path: str | Path, num_frames: int | None = None, xyxy: bool = False) -> Prediction:
-    """Read ``<seq>.txt`` (and ``<seq>_time.txt`` beside it when present).
+    """Read ``<seq>.txt`` (and its per-frame times where :func:`time_files` finds them).
 
     Args:
         path: the result file.
@@ -138,7 +153,8 @@ def read_result_file(path: str | Path, num_frames: int | None = None, xyxy: bool
         xyxy: boxes are corners ``[x1, y1, x2, y2]`` and are converted to ``xywh``.
 
     Raises:
-        DataError: missing file, malformed content, NaN, or a length other than ``num_frames``.
+        DataError: missing file, malformed content, NaN, a length other than ``num_frames``, or a time file whose
+            length differs from the result file's.
     """
     path = Path(path)
     if not path.is_file():
@@ -148,9 +164,19 @@ def read_result_file(path: str | Path, num_frames: int | None = None, xyxy: bool
         raise DataError(f"{path}: holds {len(present)} frames but the sequence has {num_frames}")
     if xyxy:
         boxes = xyxy_to_xywh(boxes, present)
-    time_file = path.with_name(f"{path.stem}_time.txt")
-    times = read_times(time_file) if time_file.is_file() else None
+    time_file = next((f for f in time_files(path) if f.is_file()), None)
+    times = None if time_file is None else read_times(time_file)
+    if times is not None and len(times) != len(present):
+        raise DataError(f"{time_file}: holds {len(times)} times but {path.name} has {len(present)} frames")
     return Prediction(boxes=boxes, present=present, times=times)
+
+
+def time_files(path: Path) -> tuple[Path, Path]:
+    """Where the per-frame times of the result file ``path`` (``<seq>.txt``) may be, in the order looked at:
+    ``<seq>_time.txt`` beside it (as our trackers and pytracking write), then ``times/<seq>_time.txt`` (the official
+    Anti-UAV410 toolkit's layout)."""
+    name = f"{path.stem}_time.txt"
+    return path.with_name(name), path.parent / "times" / name
 
 
 def tracker_dir(script: str, config: str, dataset: str, save_dir: str | Path | None = None,
