@@ -76,6 +76,22 @@ def test_aligned_history_is_the_previous_frame_in_the_current_window(tiny_antiua
         assert torch.equal(calls[-1]["kwargs"]["diff"], expected)
 
 
+@pytest.mark.parametrize("mode", ["aligned", "stored"])
+def test_a_new_sequence_starts_without_the_previous_sequences_history(tiny_antiuav: Path, mode: str) -> None:
+    tracker, calls, _ = make_tracker(f"TEST.HISTORY_MODE={mode}")
+    first, second = get_dataset("synth_ir_test", root=tiny_antiuav)
+    frames = list(first.iter_frames())[:4]
+    tracker.initialize(frames[0], {"init_bbox": first.labels.boxes[0].tolist()})
+    for frame in frames[1:]:
+        tracker.track(frame)
+    frames = list(second.iter_frames())[:2]
+    tracker.initialize(frames[0], {"init_bbox": second.labels.boxes[0].tolist()})
+    window = tracker.search_window()
+    tracker.track(frames[1])
+    expected = pixel_difference(crop_image(frames[1], window), crop_image(frames[0], window))
+    assert torch.equal(calls[-1]["kwargs"]["diff"], expected)
+
+
 def test_stored_history_is_the_previous_search_crop(tiny_antiuav: Path) -> None:
     tracker, calls, _ = make_tracker("TEST.HISTORY_MODE=stored")
     frames, box = frames_and_box(tiny_antiuav)

@@ -19,6 +19,7 @@ from lib.train.admin.environment import EnvSettings, env_settings
 from lib.train.base_functions import build_dataloaders, build_sampler, names2datasets
 from lib.train.data.processing import RawSample, TrackingProcessing
 from lib.train.dataset.antiuav410 import AntiUAV410, read_rgb_frame
+from lib.utils.antiuav_io import frame_files
 from lib.utils.errors import ConfigError, DataError
 
 MEAN = torch.tensor([0.485, 0.456, 0.406]).view(3, 1, 1)
@@ -126,6 +127,14 @@ def test_label_length_differs_from_frames(own_copy: Path) -> None:
     (seq / "000011.jpg").rename(seq / "last.jpg")
     with pytest.raises(DataError, match="seq_000.*12 frames but the sequence has 11"):
         AntiUAV410(own_copy, "train", "ANTIUAV410_train")
+
+
+def test_frame_files_of_unpadded_numbers_are_in_frame_order(tmp_path: Path) -> None:
+    for name in ("10.jpg", "2.jpg", "1.jpg", "11.jpg", "notes.txt"):
+        (tmp_path / name).write_bytes(b"")
+    assert [p.name for p in frame_files(tmp_path)] == ["1.jpg", "2.jpg", "10.jpg", "11.jpg"]
+    (tmp_path / "cover.jpg").write_bytes(b"")
+    assert [p.name for p in frame_files(tmp_path)] == ["1.jpg", "10.jpg", "11.jpg", "2.jpg", "cover.jpg"]
 
 
 def test_missing_frame_files_keep_their_place(own_copy: Path, caplog: pytest.LogCaptureFixture) -> None:

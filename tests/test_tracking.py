@@ -131,6 +131,9 @@ def test_parameters_default_checkpoint_and_precision_checks(tmp_path: Path) -> N
         parameters(CONFIG, device="cpu", precision="fp16")
     with pytest.raises(ConfigError, match="TEST.NOPE"):
         parameters(CONFIG, cfg_options=["TEST.NOPE=1"], device="cpu")
+    with pytest.raises(ConfigError, match="TEST.SEARCH_SIZE is 144 but DATA.SEARCH.SIZE, the size the network is "
+                                          "built for, is 128"):
+        parameters(CONFIG, cfg_options=["TEST.SEARCH_SIZE=144"], device="cpu")
 
 
 def test_worker_device_spreads_cuda_only() -> None:
@@ -147,6 +150,51 @@ def test_tracker_follows_the_target(tiny_antiuav: Path) -> None:
     assert result.boxes[0] == seq.labels.boxes[0].tolist()
     overlaps = [iou(box, gt.tolist()) for box, gt in zip(result.boxes[1:], seq.labels.boxes[1:])]
     assert min(overlaps) > 0.5, overlaps
+
+
+class TruthNet(nn.Module):
+    """Fake network that outputs the true box exactly: a one-hot score at the cell holding the true centre, with
+    that cell's offset and size maps set to it. ``target`` is the box in the search crop as normalised ``cxcywh``."""
+
+    def __init__(self, cells: int) -> None:
+        super().__init__()
+        self.box_head = _Head()
+        self.cells = cells
+        self.target = (0.5, 0.5, 0.1, 0.1)
+
+    def forward(self, template: torch.Tensor, search: torch.Tensor) -> dict[str, torch.Tensor]:
+        n = self.cells
+        cx, cy, w, h = self.target
+        col, row = int(cx * n), int(cy * n)
+        score, size, offset = torch.zeros(1, 1, n, n), torch.zeros(1, 2, n, n), torch.zeros(1, 2, n, n)
+        score[0, 0, row, col] = 1.0
+        size[0, :, row, col] = torch.tensor([w, h])
+        offset[0, :, row, col] = torch.tensor([cx * n - col, cy * n - row])
+        return {"score_map": score, "size_map": size, "offset_map": offset}
+
+
+class TruthTracker(OSTrackTracker):
+    """Feeds :class:`TruthNet` the ground truth of the frame being tracked, mapped into the search crop."""
+
+    truth: list[float]
+
+    def run_network(self, search: torch.Tensor, crop: np.ndarray, window) -> dict[str, torch.Tensor]:
+        x, y, w, h = window.box_to_crop(np.array(self.truth)) / window.out_size
+        self.network.target = (x + 0.5 * w, y + 0.5 * h, w, h)
+        return super().run_network(search, crop, window)
+
+
+def test_crop_decode_and_map_back_reproduce_the_true_box_exactly(tiny_antiuav: Path) -> None:
+    """A half-pixel error anywhere in cropping, decoding or mapping back would show here (the brightness test
+    above only checks IoU > 0.5)."""
+    params = parameters(CONFIG, checkpoint="unused.pth.tar", device="cpu")
+    tracker = TruthTracker(params, network=TruthNet(params.search_size // params.cfg.MODEL.BACKBONE.STRIDE))
+    seq = get_dataset("antiuav410_test", root=tiny_antiuav, sequences=["seq_000"])[0]
+    frames = list(seq.iter_frames())
+    tracker.initialize(frames[0], {"init_bbox": seq.labels.boxes[0].tolist()})
+    for frame, truth in zip(frames[1:], seq.labels.boxes[1:]):
+        tracker.truth = truth.tolist()
+        np.testing.assert_allclose(tracker.track(frame)["target_bbox"], truth, atol=1e-4)
 
 
 def test_older_anti_uav_video_layout_is_read_and_tracked(tiny_antiuav: Path, tmp_path: Path) -> None:

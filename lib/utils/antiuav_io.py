@@ -126,9 +126,13 @@ def read_label_file(path: str | Path, num_frames: int | None = None) -> Sequence
 
 
 def frame_files(seq_dir: str | Path) -> list[Path]:
-    """Image files of a sequence folder, sorted by name (``000001.jpg`` first)."""
+    """Image files of a sequence folder in frame order: by number where every name is a number (``2.jpg`` before
+    ``10.jpg``, ``000001.jpg`` first), else by name."""
     seq_dir = Path(seq_dir)
-    return sorted(p for p in seq_dir.iterdir() if p.suffix.lower() in FRAME_SUFFIXES and p.is_file())
+    files = [p for p in seq_dir.iterdir() if p.suffix.lower() in FRAME_SUFFIXES and p.is_file()]
+    if all(p.stem.isdigit() for p in files):
+        return sorted(files, key=lambda p: (int(p.stem), p.name))
+    return sorted(files)
 
 
 def expected_frame_files(seq_dir: str | Path, num_frames: int) -> list[Path]:

@@ -58,11 +58,11 @@ def window_around(box: np.ndarray | list[float], factor: float, out_size: int) -
 
 
 def crop_image(image: np.ndarray, window: CropWindow) -> np.ndarray:
-    """Crop ``window`` out of an (H, W, C) uint8 image and resize it to (out_size, out_size, C), zero-padded."""
+    """Crop ``window`` out of an (H, W, C) uint8 image and resize it to (out_size, out_size, C), zero-padded, with
+    bilinear sampling in both directions (as OSTrack's ``cv2.resize``; ``warpAffine`` has no area filter)."""
     s = window.scale
     shift = 0.5 * s - 0.5  # pixel centres: crop pixel j covers image [x0 + j/s, x0 + (j+1)/s)
     matrix = np.array([[s, 0.0, -window.x0 * s + shift], [0.0, s, -window.y0 * s + shift]], dtype=np.float64)
-    interp = cv2.INTER_AREA if s < 1.0 else cv2.INTER_LINEAR
-    crop = cv2.warpAffine(image, matrix, (window.out_size, window.out_size), flags=interp,
+    crop = cv2.warpAffine(image, matrix, (window.out_size, window.out_size), flags=cv2.INTER_LINEAR,
                           borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     return crop if crop.ndim == 3 else crop[:, :, None]

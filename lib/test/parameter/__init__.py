@@ -91,8 +91,17 @@ def build_parameters(script: str, config_name: str, cfg_options: list[str] | Non
     """Test parameters of ``script`` with experiment ``config_name`` (plus ``--cfg-options`` overrides).
 
     The checkpoint defaults to :func:`default_checkpoint` at ``TEST.EPOCH``; it is not opened here.
+
+    Raises:
+        ConfigError: ``TEST.TEMPLATE_SIZE`` or ``TEST.SEARCH_SIZE`` differs from the ``DATA`` size the network was
+            built for (its position embeddings and score map have that size), or a bad device or precision.
     """
     cfg = get_script(script).load_config(config_name, cfg_options)
+    for crop in ("TEMPLATE", "SEARCH"):
+        tested, trained = int(cfg.TEST[f"{crop}_SIZE"]), int(cfg.DATA[crop].SIZE)
+        if tested != trained:
+            raise ConfigError(f"{config_name}: TEST.{crop}_SIZE is {tested} but DATA.{crop}.SIZE, the size the network "
+                              f"is built for, is {trained}")
     device = resolve_device(device)
     return TrackerParams(
         script=script,
