@@ -1,13 +1,16 @@
 """Config: attribute access, strict yaml merging with ``_BASE_`` inheritance, ``--cfg-options`` parsing."""
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
 
 from lib.config.core import ConfigNode, apply_cfg_options, parse_cfg_options
 from lib.config.ostrack.config import default_config, update_config_from_file
+from lib.models.ostrack.vit import build_vit_backbone
 from lib.registry import get_script
+from lib.train.base_functions import check_data_keys
 from lib.utils.errors import ConfigError
 
 
@@ -75,6 +78,35 @@ def test_cfg_options_parse_as_yaml_and_empty_is_the_empty_string() -> None:
         parse_cfg_options(["TRAIN.EPOCH"])
     with pytest.raises(ConfigError, match="--cfg-options: config key TRAIN.EPOCH expects int"):
         apply_cfg_options(default_config(), ["TRAIN.EPOCH="])
+
+
+def test_cfg_options_that_conflict_and_list_items_of_the_wrong_type_are_refused() -> None:
+    for options, message in ((["TRAIN.LR=1e-3", "TRAIN.LR.X=1"], "TRAIN.LR.X needs TRAIN.LR to be a section"),
+                             (["TRAIN=1", "TRAIN.LR=2"], "TRAIN.LR needs TRAIN to be a section"),
+                             (["TRAIN.LR.X=1", "TRAIN.LR=2"], "TRAIN.LR gives a value to a section"),
+                             (["DATA.TRAIN.DATASETS_RATIO=[a]"], "DATA.TRAIN.DATASETS_RATIO[0] expects float"),
+                             (["DATA.MEAN=[0.5, x, 1]"], "DATA.MEAN[1] expects float, got str 'x'"),
+                             (["DATA.TRAIN.DATASETS_NAME=[A, 3]"], "DATASETS_NAME[1] expects str, got int 3")):
+        with pytest.raises(ConfigError, match=re.escape(message)):
+            apply_cfg_options(default_config(), options)
+    cfg = apply_cfg_options(default_config(), ["DATA.TRAIN.DATASETS_RATIO=[0.7, 1]", "DATA.MEAN=[0, 0.5, 1]"])
+    assert cfg.DATA.TRAIN.DATASETS_RATIO == [0.7, 1] and cfg.DATA.MEAN == [0.0, 0.5, 1.0]
+
+
+def test_ostrack_options_that_are_not_implemented_are_refused_at_other_values() -> None:
+    for option, message in (("DATA.SAMPLER_MODE=trident_pro", "DATA.SAMPLER_MODE='trident_pro' is not implemented"),
+                            ("DATA.SEARCH.NUMBER=3", "DATA.SEARCH.NUMBER=3 is not implemented (only 1)"),
+                            ("TRAIN.FREEZE_LAYERS=[0, 1]", "TRAIN.FREEZE_LAYERS=[0, 1] is not implemented"),
+                            ("TRAIN.EPOCH=-5", "TRAIN.EPOCH: must be at least 1, got -5"),
+                            ("TRAIN.SAVE_INTERVAL=0", "TRAIN.SAVE_INTERVAL: must be at least 1"),
+                            ("DATA.MEAN=[0.5]", "DATA.MEAN: expected three per-channel values, got [0.5]"),
+                            ("DATA.STD=[0.2, 0, 0.2]", "DATA.STD: expected three per-channel values, all positive")):
+        with pytest.raises(ConfigError, match=re.escape(message)):
+            check_data_keys(apply_cfg_options(default_config(), [option]))
+    for option, key in (("MODEL.EXTRA_MERGER=true", "MODEL.EXTRA_MERGER"), ("MODEL.RETURN_STAGES=[2]",
+                                                                            "MODEL.RETURN_STAGES")):
+        with pytest.raises(ConfigError, match=f"{key}=.* is not supported"):
+            build_vit_backbone(apply_cfg_options(default_config(), [option]), training=False)
 
 
 def test_scripts_are_found_by_name_and_unknown_names_refused() -> None:

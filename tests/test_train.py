@@ -1,6 +1,7 @@
 """Training: heatmaps, focal loss, the ostrack actor, optimisation, the trainer's checkpoints/resume, the CLI."""
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import os
@@ -18,7 +19,7 @@ from lib.train.admin.environment import make_settings
 from lib.train.base_functions import build_dataloaders
 from lib.train.optimization import get_optimizer_scheduler
 from lib.train.trainers import LTRTrainer, TrainSettings
-from lib.train.trainers.base_trainer import read_loss_log
+from lib.train.trainers.base_trainer import RESEED_STRIDE, read_loss_log
 from lib.train.trainers.ltr_trainer import amp_dtype, cpu_has_bf16
 from lib.utils.checkpoint import safe_load
 from lib.utils.errors import CheckpointError, ConfigError
@@ -276,6 +277,58 @@ def test_checkpoint_of_another_architecture_is_refused(uninterrupted: TrainSetti
     trainer = make_trainer(tiny_cfg("MODEL.BACKBONE.EMBED_DIM=48"), data_root, tmp_path, 0)
     with pytest.raises(CheckpointError, match="OSTrack_ep0001.pth.tar.*does not fit"):
         trainer.load_latest_checkpoint()
+
+
+def _copy_checkpoints(uninterrupted: TrainSettings, save_dir: Path) -> Path:
+    folder = save_dir / "checkpoints" / "train" / "ostrack" / "vit_tiny_synth"
+    folder.mkdir(parents=True)
+    for epoch in (1, 2):
+        (folder / uninterrupted.checkpoint_path(epoch).name).write_bytes(
+            uninterrupted.checkpoint_path(epoch).read_bytes())
+    return folder
+
+
+def test_a_run_whose_checkpoints_all_fail_to_load_stops(uninterrupted: TrainSettings, data_root: Path,
+                                                        tmp_path: Path) -> None:
+    folder = _copy_checkpoints(uninterrupted, tmp_path)
+    for path in folder.iterdir():
+        path.write_bytes(path.read_bytes()[:100])
+    trainer = make_trainer(tiny_cfg("TRAIN.DROP_PATH_RATE=0.2"), data_root, tmp_path, 0)
+    log = uninterrupted.loss_file.read_text()
+    trainer.settings.loss_file.parent.mkdir(parents=True)
+    trainer.settings.loss_file.write_text(log)
+    with pytest.raises(CheckpointError, match=r"OSTrack_ep0002\.pth\.tar: none of the 2 checkpoints of this run loads"):
+        trainer.train()
+    assert trainer.settings.loss_file.read_text() == log  # the log of the epochs trained is kept
+
+
+def test_a_checkpoint_of_another_seed_or_settings_is_refused(uninterrupted: TrainSettings, data_root: Path,
+                                                             tmp_path: Path) -> None:
+    _copy_checkpoints(uninterrupted, tmp_path)
+    other = make_trainer(tiny_cfg("TRAIN.DROP_PATH_RATE=0.1"), data_root, tmp_path, 0)
+    with pytest.raises(CheckpointError, match=r"OSTrack_ep0002\.pth\.tar: saved with other settings \(1 key differs, first "
+                                              r"TRAIN.DROP_PATH_RATE: 0.2, now 0.1\)"):
+        other.load_latest_checkpoint()
+    reseeded = make_trainer(tiny_cfg("TRAIN.DROP_PATH_RATE=0.2"), data_root, tmp_path, 0)
+    reseeded.settings = dataclasses.replace(reseeded.settings, seed=8)
+    with pytest.raises(CheckpointError, match="saved by a run with seed 7, not 8"):
+        reseeded.load_latest_checkpoint()
+    free = make_trainer(tiny_cfg("TRAIN.DROP_PATH_RATE=0.2", "TRAIN.PRINT_INTERVAL=3", "TRAIN.SAVE_INTERVAL=5"),
+                        data_root, tmp_path, 0)
+    assert free.load_latest_checkpoint() == 2  # these keys do not change what is trained
+
+
+def test_resuming_with_another_number_of_processes_seeds_each_rank_afresh(uninterrupted: TrainSettings,
+                                                                         data_root: Path, tmp_path: Path) -> None:
+    _copy_checkpoints(uninterrupted, tmp_path)
+    streams = []
+    for rank in (0, 1):
+        trainer = make_trainer(tiny_cfg("TRAIN.DROP_PATH_RATE=0.2"), data_root, tmp_path, 0)
+        trainer.settings = dataclasses.replace(trainer.settings, rank=rank, world_size=2)
+        assert trainer.load_latest_checkpoint() == 2  # saved by one process
+        streams.append(torch.rand(4))
+    torch.manual_seed(7 + 1 + RESEED_STRIDE * 2)
+    assert not torch.equal(streams[0], streams[1]) and torch.equal(streams[1], torch.rand(4))
 
 
 def test_amp_training_step(data_root: Path, tmp_path: Path) -> None:

@@ -81,7 +81,7 @@ def _coerce(key: str, default: Any, value: Any, source: str) -> Any:
             return value
     elif isinstance(default, (list, tuple)):
         if isinstance(value, (list, tuple)):
-            return list(value)
+            return _coerce_items(key, default, list(value), source)
     elif isinstance(default, str):
         if isinstance(value, str):
             return value
@@ -90,6 +90,18 @@ def _coerce(key: str, default: Any, value: Any, source: str) -> Any:
     raise ConfigError(
         f"{source}: config key {key} expects {type(default).__name__}, got {type(value).__name__} {value!r}"
     )
+
+
+def _coerce_items(key: str, default: list | tuple, value: list, source: str) -> list:
+    """``value`` with each item checked against the type of the items of ``default`` (where all of them have one
+    type; an empty default accepts any list). Numbers replace numbers: an int default's items may be floats
+    (``DATASETS_RATIO: [0.7, 0.3]`` for the default ``[1]``)."""
+    kinds = {type(item) for item in default}
+    if len(kinds) != 1:
+        return value
+    template = float(default[0]) if kinds == {int} else default[0]
+    return [item if kinds == {int} and isinstance(item, int) and not isinstance(item, bool)
+            else _coerce(f"{key}[{index}]", template, item, source) for index, item in enumerate(value)]
 
 
 def merge_into(cfg: ConfigNode, updates: Mapping[str, Any], source: str, prefix: str = "") -> None:
@@ -161,8 +173,13 @@ def parse_cfg_options(options: Iterable[str] | None) -> dict:
             raise ConfigError(f"--cfg-options: cannot parse value of {key}: {raw!r}") from err
         node = nested
         parts = key.strip().split(".")
-        for part in parts[:-1]:
+        for depth, part in enumerate(parts[:-1]):
             node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"--cfg-options: {key} needs {'.'.join(parts[:depth + 1])} to be a section, but "
+                                  "another option gives it a value")
+        if isinstance(node.get(parts[-1]), dict):
+            raise ConfigError(f"--cfg-options: {key} gives a value to a section that other options set keys of")
         node[parts[-1]] = value
     return nested
 

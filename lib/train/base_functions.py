@@ -57,8 +57,24 @@ def _check_section(cfg: Any, section: str, per_step: int) -> None:
                           f"all processes ({per_step})")
 
 
-def _check_data(cfg: Any) -> None:
-    """Check the sampling keys shared by both sections."""
+UNIMPLEMENTED = {"DATA.SAMPLER_MODE": "causal", "DATA.TEMPLATE.NUMBER": 1, "DATA.SEARCH.NUMBER": 1,
+                 "TRAIN.FREEZE_LAYERS": [0]}  # OSTrack keys kept for its yaml files; only these values are trained
+
+
+def check_data_keys(cfg: Any) -> None:
+    """Check the sampling and schedule keys shared by both sections, and refuse the OSTrack options of
+    :data:`UNIMPLEMENTED` at other values than the one trained."""
+    for key, supported in UNIMPLEMENTED.items():
+        if cfg.get_path(key) != supported:
+            raise ConfigError(f"{key}={cfg.get_path(key)!r} is not implemented (only {supported!r})")
+    for key in ("TRAIN.EPOCH", "TRAIN.SAVE_INTERVAL"):
+        if cfg.get_path(key) < 1:
+            raise ConfigError(f"{key}: must be at least 1, got {cfg.get_path(key)}")
+    for key in ("DATA.MEAN", "DATA.STD"):
+        values = cfg.get_path(key)
+        if len(values) != 3 or (key == "DATA.STD" and min(values) <= 0):
+            raise ConfigError(f"{key}: expected three per-channel values{', all positive' * (key == 'DATA.STD')}, "
+                              f"got {values}")
     if cfg.DATA.MAX_SAMPLE_INTERVAL < 1:
         raise ConfigError(f"DATA.MAX_SAMPLE_INTERVAL: must be at least 1, got {cfg.DATA.MAX_SAMPLE_INTERVAL}")
     if cfg.DATA.HISTORY.MAX_GAP < 1:
@@ -98,7 +114,7 @@ def build_dataloaders(cfg: Any, seed: int, rank: int = 0, world_size: int = 1,
         settings: paths; default :func:`env_settings`.
     """
     per_step = int(cfg.TRAIN.BATCH_SIZE) * world_size
-    _check_data(cfg)
+    check_data_keys(cfg)
     loaders = []
     for section, name in (("TRAIN", "train"), ("VAL", "val")):
         _check_section(cfg, section, per_step)

@@ -8,12 +8,10 @@ from __future__ import annotations
 
 import logging
 import os
-import random
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
-import numpy as np
 import torch
 import torch.distributed as dist
 from torch.nn.parallel import DistributedDataParallel
@@ -23,6 +21,7 @@ from lib.train.base_functions import build_dataloaders
 from lib.train.optimization import get_optimizer_scheduler
 from lib.train.actors.base_actor import BaseActor
 from lib.train.trainers import LTRTrainer, TrainSettings
+from lib.train.trainers.base_trainer import seed_everything
 from lib.train.trainers.ltr_trainer import to_device
 
 LOGGER = logging.getLogger("lib.train")
@@ -72,13 +71,6 @@ def init_process() -> ProcessInfo:
     if world_size > 1:
         dist.init_process_group(backend="nccl" if cuda else "gloo", init_method="env://")
     return ProcessInfo(rank, world_size, local_rank, device)
-
-
-def seed_everything(seed: int) -> None:
-    """Seed Python's, numpy's and torch's (CPU and CUDA) global generators."""
-    random.seed(seed)
-    np.random.seed(seed % 2 ** 32)
-    torch.manual_seed(seed)
 
 
 def unused_parameters(actor: BaseActor, loader: Iterable, device: torch.device) -> list[str]:

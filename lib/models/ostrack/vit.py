@@ -94,6 +94,8 @@ def _check_supported(cfg: ConfigNode) -> None:
         "MODEL.BACKBONE.ADD_CLS_TOKEN": bb.ADD_CLS_TOKEN,
         "MODEL.BACKBONE.CE_LOC": bool(bb.CE_LOC),
         "MODEL.RETURN_INTER": cfg.MODEL.RETURN_INTER,
+        "MODEL.RETURN_STAGES": bool(cfg.MODEL.RETURN_STAGES),
+        "MODEL.EXTRA_MERGER": cfg.MODEL.EXTRA_MERGER,
     }
     for key, refused in unsupported.items():
         if refused:

@@ -5,12 +5,14 @@ the log in ``logs/<script>-<config>.log`` and the per-iteration losses in ``logs
 
 A checkpoint holds only tensors and plain Python values (it loads with ``torch.load(..., weights_only=True)``):
 ``net`` (state dict, unwrapped from DDP), ``optimizer``, ``scheduler``, ``scaler`` (the fp16 GradScaler's state, or
-None), ``epoch``, ``net_type``, ``script``, ``config_name``, ``cfg`` (plain dict), ``rng`` (rank 0's torch, CUDA,
-numpy and Python random states), ``rng_ranks`` (every rank's states under DDP, else None) and ``stats`` (the epoch's
-averaged train/val stats). Files are written atomically on rank 0, after the epoch's validation and scheduler step,
+None), ``epoch``, ``net_type``, ``script``, ``config_name``, ``seed``, ``cfg`` (plain dict), ``rng`` (rank 0's torch,
+CUDA, numpy and Python random states), ``rng_ranks`` (every rank's states under DDP, else None) and ``stats`` (the
+epoch's averaged train/val stats). Files are written atomically on rank 0, after the epoch's validation and scheduler step,
 so restoring one reproduces exactly the state an uninterrupted run had when it began the next epoch.
 
-Resuming picks the newest checkpoint that loads; a truncated or corrupt file is skipped with a warning.
+Resuming picks the newest checkpoint that loads; a truncated or corrupt file is skipped with a warning, and a run
+whose checkpoints all fail to load stops instead of training over them. A checkpoint saved with another seed or
+other settings (except the keys of :data:`RESUME_FREE_KEYS`) is refused rather than resumed.
 """
 from __future__ import annotations
 
@@ -35,6 +37,11 @@ from lib.utils.io import atomic_torch_save, atomic_write_text
 
 LOGGER = logging.getLogger("lib.train")
 CHECKPOINT_KEYS = ("net", "optimizer", "scheduler", "epoch", "rng")
+# keys that may change between a run and its resumption: they do not change what is trained (a checkpoint replaces
+# the pretrained weights)
+RESUME_FREE_KEYS = frozenset({"TRAIN.NUM_WORKER", "TRAIN.PRINT_INTERVAL", "TRAIN.SAVE_INTERVAL",
+                              "TRAIN.VAL_EPOCH_INTERVAL", "MODEL.PRETRAIN_FILE"})
+RESEED_STRIDE = 100_003  # seed offset per epoch where the ranks' random streams cannot be restored
 
 
 @dataclass(frozen=True)
@@ -103,6 +110,13 @@ def capture_rng_state() -> dict[str, Any]:
     }
 
 
+def seed_everything(seed: int) -> None:
+    """Seed Python's, numpy's and torch's (CPU and CUDA) global generators."""
+    random.seed(seed)
+    np.random.seed(seed % 2 ** 32)
+    torch.manual_seed(seed)
+
+
 def restore_rng_state(state: dict[str, Any]) -> None:
     """Inverse of :func:`capture_rng_state`."""
     torch.set_rng_state(state["torch"])
@@ -112,6 +126,17 @@ def restore_rng_state(state: dict[str, Any]) -> None:
     np.random.set_state((kind, np.asarray(keys, dtype=np.uint32), pos, has_gauss, cached))
     version, values, gauss_next = state["python"]
     random.setstate((version, tuple(values), gauss_next))
+
+
+def _flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"TRAIN": {"LR": 1e-4}}`` -> ``{"TRAIN.LR": 1e-4}``."""
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
 
 
 def unwrap(net: nn.Module) -> nn.Module:
@@ -201,7 +226,7 @@ class BaseTrainer:
             self.epoch = epoch
             self.train_epoch()
             self.lr_scheduler.step()
-            if epoch % max(self.cfg.TRAIN.SAVE_INTERVAL, 1) == 0 or epoch == last:
+            if epoch % self.cfg.TRAIN.SAVE_INTERVAL == 0 or epoch == last:
                 self.save_checkpoint()
 
     def train_epoch(self) -> None:
@@ -228,6 +253,7 @@ class BaseTrainer:
             "net_type": type(self.net).__name__,
             "script": self.settings.script,
             "config_name": self.settings.config_name,
+            "seed": self.settings.seed,
             "cfg": self.cfg.to_dict(),
             "rng": rng,
             "rng_ranks": rng_ranks,
@@ -254,9 +280,12 @@ class BaseTrainer:
         """Restore the newest complete checkpoint; return its epoch (0 when there is none).
 
         Raises:
-            CheckpointError: the newest complete checkpoint does not fit the network (another architecture).
+            CheckpointError: the newest complete checkpoint does not fit the network (another architecture) or was
+                made by another run (:meth:`check_same_run`); checkpoint files exist and none of them loads (the
+                run would otherwise start again over them).
         """
-        for epoch, path in self.checkpoint_candidates():
+        candidates = self.checkpoint_candidates()
+        for epoch, path in candidates:
             try:
                 state = safe_load(path)
                 missing = [key for key in CHECKPOINT_KEYS if key not in state]
@@ -268,15 +297,39 @@ class BaseTrainer:
             self.restore(state, path)
             LOGGER.info("resumed from %s (epoch %d)", path, epoch)
             return int(state["epoch"])
+        if candidates:
+            raise CheckpointError(f"{candidates[0][1]}: none of the {len(candidates)} checkpoints of this run loads; "
+                                  "move them away to train from the start")
         return 0
 
+    def check_same_run(self, state: dict[str, Any], path: Path) -> None:
+        """CheckpointError naming ``path`` unless ``state`` was saved by a run with this seed and config: the
+        checkpoint's keys that this config has too must hold the same values, except the keys of
+        :data:`RESUME_FREE_KEYS`, which do not change what is trained."""
+        if "seed" in state and state["seed"] != self.settings.seed:
+            raise CheckpointError(f"{path}: saved by a run with seed {state['seed']}, not {self.settings.seed}; "
+                                  "use another --save_dir or the same seed")
+        saved = _flatten(state.get("cfg") or {})
+        current = _flatten(self.cfg.to_dict())
+        changed = sorted(key for key in saved.keys() & current.keys()
+                         if key not in RESUME_FREE_KEYS and saved[key] != current[key])
+        if changed:
+            first = changed[0]
+            raise CheckpointError(f"{path}: saved with other settings ({len(changed)} key"
+                                  f"{'s differ' if len(changed) > 1 else ' differs'}, first {first}: "
+                                  f"{saved[first]!r}, now {current[first]!r}); use another --save_dir or the "
+                                  "same settings")
+
     def restore(self, state: dict[str, Any], path: Path) -> None:
-        """Load network, optimiser, scheduler, scaler, stats and this rank's RNG states from ``state``."""
+        """Load network, optimiser, scheduler, scaler, stats and this rank's RNG states from ``state`` (a checkpoint
+        that fits the network and passes :meth:`check_same_run`). Where the checkpoint was saved with another number of processes than this run's
+        and more than one runs now, every rank seeds its generators from the seed, its rank and the epoch instead."""
         problems = state_dict_mismatch(self.net, state["net"])
         if problems:
             raise CheckpointError(f"{path}: checkpoint does not fit the network {type(self.net).__name__} "
                                   f"({len(problems)} problems, first: {'; '.join(problems[:3])}); "
                                   "use another --save_dir for another architecture")
+        self.check_same_run(state, path)
         self.net.load_state_dict(state["net"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.lr_scheduler.load_state_dict(state["scheduler"])
@@ -284,5 +337,11 @@ class BaseTrainer:
             self.scaler.load_state_dict(state["scaler"])
         self.stats = state.get("stats") or {}
         ranks = state.get("rng_ranks")
-        same_world = ranks is not None and len(ranks) == self.settings.world_size
-        restore_rng_state(ranks[self.settings.rank] if same_world else state["rng"])
+        if ranks is not None and len(ranks) == self.settings.world_size:
+            restore_rng_state(ranks[self.settings.rank])
+        elif self.settings.world_size == 1:
+            restore_rng_state(state["rng"])
+        else:
+            LOGGER.warning("%s was saved by %s process(es), this run has %d: random streams seeded afresh", path,
+                           len(ranks) if ranks is not None else 1, self.settings.world_size)
+            seed_everything(self.settings.seed + self.settings.rank + RESEED_STRIDE * int(state["epoch"]))

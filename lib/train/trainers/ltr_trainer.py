@@ -114,7 +114,7 @@ class LTRTrainer(BaseTrainer):
 
     def train(self) -> None:
         """:meth:`BaseTrainer.train` with the log file attached (rank 0) and logging kept off the progress bars."""
-        handler = None
+        handler, level = None, LOGGER.level
         if self.settings.is_main:
             self.settings.log_file.parent.mkdir(parents=True, exist_ok=True)
             handler = logging.FileHandler(self.settings.log_file)
@@ -128,6 +128,7 @@ class LTRTrainer(BaseTrainer):
             if handler is not None:
                 LOGGER.removeHandler(handler)
                 handler.close()
+                LOGGER.setLevel(level)
 
     def train_epoch(self) -> None:
         """One epoch of training, then validation when due; sets ``self.stats`` and logs the averages."""
