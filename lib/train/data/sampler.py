@@ -10,8 +10,10 @@ Drawing one sample (OSTrack's ``causal`` mode plus a history frame and negatives
 2. with probability ``NEG_RATIO`` the sample is negative: the search frame ``t`` is a frame where the target is
    absent (``exist`` 0) within ``MAX_SAMPLE_INTERVAL`` of ``z`` if there is one, the window then placed where the
    target was last labelled at the template's size; otherwise ``t`` is labelled and the window is placed away from
-   the target. Positives: ``t`` is labelled, after ``z`` and within the interval (any order if none is);
-3. the history frame is ``max(t - k, 0)``, ``k`` uniform in ``[1, HISTORY.MAX_GAP]``.
+   the target. Positives: ``t`` is labelled, after ``z`` and within the interval, ``z < t <= z + interval`` (any
+   order if none is; OSTrack's range ends one frame earlier, its ``max_id`` being exclusive);
+3. the history frame is ``max(t - k, 0)``, ``k`` uniform in ``[1, HISTORY.MAX_GAP]`` (so the history is the search
+   frame itself where ``t`` is 0, a motion-free pair).
 
 A frame that cannot be read (missing, truncated, corrupt) is logged with its file name and the sample is drawn
 again from the same generator; the number of such skips is returned as ``skipped``. After ``max_failures``
