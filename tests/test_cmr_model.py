@@ -7,7 +7,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from lib.config.core import ConfigNode
+from lib.config.core import ConfigNode, flatten
 from lib.models.cmr.counterfactual import ERASE_MODES, TargetEraser, box_filter, box_mask
 from lib.models.cmr.fusion import ScoreFusion, logit, reliability_features, soft_argmax
 from lib.models.cmr.motion import DifferenceMap, MotionEvidenceEncoder, RawDifferenceMotion, resize_to_grid
@@ -406,17 +406,6 @@ ABLATIONS = {  # name: (every config value it changes, a check of the model it b
     **{f"erase_{mode}": ({"MODEL.CMR.ERASE_MODE": mode}, lambda m: True)
        for mode in ("zero", "noise", "blur", "local_mean")},
 }
-
-
-def flatten(node: dict, prefix: str = "") -> dict:
-    """``{"MODEL.CMR.ALPHA": 0.5, ...}`` of a nested config dict."""
-    flat = {}
-    for key, value in node.items():
-        if isinstance(value, dict):
-            flat.update(flatten(value, f"{prefix}{key}."))
-        else:
-            flat[f"{prefix}{key}"] = value
-    return flat
 
 
 @pytest.mark.parametrize("name", sorted(ABLATIONS))

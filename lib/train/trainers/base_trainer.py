@@ -29,7 +29,7 @@ import torch
 import torch.distributed as dist
 from torch import nn
 
-from lib.config.core import ConfigNode
+from lib.config.core import ConfigNode, flatten
 from lib.train.actors.base_actor import BaseActor
 from lib.utils.checkpoint import safe_load
 from lib.utils.errors import CheckpointError
@@ -126,17 +126,6 @@ def restore_rng_state(state: dict[str, Any]) -> None:
     np.random.set_state((kind, np.asarray(keys, dtype=np.uint32), pos, has_gauss, cached))
     version, values, gauss_next = state["python"]
     random.setstate((version, tuple(values), gauss_next))
-
-
-def _flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"TRAIN": {"LR": 1e-4}}`` -> ``{"TRAIN.LR": 1e-4}``."""
-    flat: dict[str, Any] = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            flat.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            flat[f"{prefix}{key}"] = value
-    return flat
 
 
 def unwrap(net: nn.Module) -> nn.Module:
@@ -309,8 +298,8 @@ class BaseTrainer:
         if "seed" in state and state["seed"] != self.settings.seed:
             raise CheckpointError(f"{path}: saved by a run with seed {state['seed']}, not {self.settings.seed}; "
                                   "use another --save_dir or the same seed")
-        saved = _flatten(state.get("cfg") or {})
-        current = _flatten(self.cfg.to_dict())
+        saved = flatten(state.get("cfg") or {})
+        current = flatten(self.cfg.to_dict())
         changed = sorted(key for key in saved.keys() & current.keys()
                          if key not in RESUME_FREE_KEYS and saved[key] != current[key])
         if changed:
