@@ -103,10 +103,17 @@ def _sharp_softargmax(variant: Variant) -> Variant:
 # needs the same temperature as its partner, since its reliability MLP sees d_sm too.
 SHARP_SF6_ROWS = (SEARCH_FACTOR_6_ROWS[0], _search_factor_6(_sharp_softargmax(_centred_grid(NO_COUNTERFACTUAL))),
                   _search_factor_6(_sharp_softargmax(_centred_grid(_factual_norm(CMRTRACK)))))
-# The paper's total loss names no focal loss on S_t alone (docs/cmr.md); the code keeps OSTrack's. The row trains the
-# paper's sum as written.
-NO_APPEARANCE_FOCAL_SF6 = _search_factor_6(_add_option(
-    _centred_grid(_factual_norm(CMRTRACK)), "TRAIN.FOCAL_WEIGHT=0.0", "_nofocal", ", no focal loss on S_t"))
+
+
+def _paper_loss(variant: Variant) -> Variant:
+    """``variant`` trained with the paper's total loss as written: without OSTrack's focal loss on ``S_t``."""
+    return _add_option(variant, "TRAIN.FOCAL_WEIGHT=0.0", "_nofocal", ", no focal loss on S_t")
+
+
+# The paper's total loss names no focal loss on S_t alone (docs/cmr.md); the code keeps OSTrack's. These rows train
+# the paper's sum as written, `no_counterfactual` too, so that the pair differs by the counterfactual terms only.
+PAPER_LOSS_SF6_ROWS = (SEARCH_FACTOR_6_ROWS[0], _search_factor_6(_paper_loss(_centred_grid(NO_COUNTERFACTUAL))),
+                       _search_factor_6(_paper_loss(_centred_grid(_factual_norm(CMRTRACK)))))
 
 STUDIES: dict[str, tuple[Variant, ...]] = {
     "main": (BASELINE, CMRTRACK),
@@ -145,7 +152,8 @@ STUDIES: dict[str, tuple[Variant, ...]] = {
     ),
     # Not a table of the paper: the rows that the bar of the study names, at the paper's search factor.
     "search_factor": (SEARCH_FACTOR_6_ROWS + (CMRTRACK_FBN_SF6,) + CENTRED_SF6_ROWS[1:]
-                      + SHARP_SF6_ROWS[2:] + (NO_APPEARANCE_FOCAL_SF6,) + SHARP_SF6_ROWS[1:2]),
+                      + SHARP_SF6_ROWS[2:] + PAPER_LOSS_SF6_ROWS[2:] + SHARP_SF6_ROWS[1:2]
+                      + PAPER_LOSS_SF6_ROWS[1:2]),
     # Not a table of the paper: tests the diagnosis in docs/results.md that CMRTrack loses abrupt jumps because
     # consecutive training frames almost never show the target and its previous position apart.
     "diagnosis": (
@@ -165,6 +173,7 @@ BAR_ROWS: dict[str, tuple[Variant, Variant, Variant]] = {
     "search factor 6, factual BN statistics": SEARCH_FACTOR_6_ROWS[:2] + (CMRTRACK_FBN_SF6,),
     "search factor 6, factual BN statistics, centred motion grid": CENTRED_SF6_ROWS,
     "search factor 6, factual BN statistics, centred motion grid, soft-argmax T 0.1": SHARP_SF6_ROWS,
+    "search factor 6, factual BN statistics, centred motion grid, no focal loss on S_t": PAPER_LOSS_SF6_ROWS,
 }
 
 
