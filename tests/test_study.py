@@ -425,3 +425,19 @@ def test_reproduce_checks_its_options_before_it_generates_a_benchmark(tmp_path: 
                                "--data", str(data), *options], capture_output=True, text=True, check=False)
         assert done.returncode == 2 and message in done.stderr and done.stderr.strip().count("\n") == 0
         assert not data.exists()
+
+
+def test_the_copy_of_a_study_table_in_the_results_doc_follows_the_table(tmp_path: Path) -> None:
+    doc = tmp_path / "results.md"
+    doc.write_text("# R\n\nGenerated in `docs/results/main.md`; val curves in it.\n\n| old | row |\n|---|---|\n\n"
+                   "Budgets: old\n\nProse after.\n")
+    reproduce.sync_table_copy(doc, "main", ["| a |\n|---|\n| 1 |", "", "Budgets: new"])
+    assert doc.read_text() == ("# R\n\nGenerated in `docs/results/main.md`; val curves in it.\n\n| a |\n|---|\n| 1 |\n\n"
+                               "Budgets: new\n\nProse after.\n")
+    mtime = doc.stat().st_mtime_ns
+    reproduce.sync_table_copy(doc, "main", ["| a |\n|---|\n| 1 |", "", "Budgets: new"])
+    reproduce.sync_table_copy(doc, "ablation", ["| b |"])  # no copy of that table: nothing to do
+    assert doc.stat().st_mtime_ns == mtime
+    doc.write_text("Generated in `docs/results/main.md`\n\n| a |\nA sentence.\n| b |\n\nBudgets: x\n")
+    with pytest.raises(DataError, match=r"results\.md:4: text inside the copy of the table of main\.md"):
+        reproduce.sync_table_copy(doc, "main", ["| c |", "", "Budgets: y"])

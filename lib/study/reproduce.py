@@ -864,7 +864,35 @@ def write_tables(study: str, budget: Budget = Budget()) -> Path:
     path = RESULTS_DIR / f"{name}.md"
     atomic_write_text(path, "\n".join(lines))
     save_figure(val_curve_figure(study, budget), RESULTS_DIR / f"{name}_val_auc.png")
+    sync_table_copy(RESULTS_DIR.parent / "results.md", name, lines[4:7])
     return path
+
+
+def sync_table_copy(doc: Path, name: str, block: list[str]) -> None:
+    """Replace the copy of the study table ``name`` in ``doc`` (docs/results.md) with ``block`` (the table, a blank
+    line and its ``Budgets:`` line): the lines from the first table row after the line ``Generated in
+    `docs/results/<name>.md` ...`` to the next ``Budgets:`` line. A doc without such a line is left as it is.
+
+    Raises:
+        DataError: between the two lines stands something other than a table (names the doc and the line).
+    """
+    if not doc.is_file():
+        return
+    lines = doc.read_text().split("\n")
+    marker = f"Generated in `docs/results/{name}.md`"
+    start = next((i for i, line in enumerate(lines) if line.startswith(marker)), None)
+    if start is None:
+        return
+    first = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("|")), None)
+    last = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("Budgets:")), None)
+    if first is None or last is None or last < first:
+        raise DataError(f"{doc}:{start + 1}: no table and Budgets line after the line naming {name}.md")
+    stray = next((i for i in range(first, last) if lines[i].strip() and not lines[i].startswith("|")), None)
+    if stray is not None:
+        raise DataError(f"{doc}:{stray + 1}: text inside the copy of the table of {name}.md")
+    updated = lines[:first] + "\n".join(block).split("\n") + lines[last + 1:]
+    if updated != lines:
+        atomic_write_text(doc, "\n".join(updated))
 
 
 def seed_agreement(seed: int, budget: Budget = Budget()) -> str:
