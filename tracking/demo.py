@@ -5,9 +5,10 @@ as ``python tracking/make_synthetic.py --out data/synth_ir --seed 0 --splits tra
 150``), trains ``ostrack`` and ``cmrtrack`` with their ``vit_tiny_synth`` configs, identical budgets and seeds,
 tracks the synthetic test split with both, scores both with the Anti-UAV410 toolkit and prints the comparison
 (AUC, P, P_norm, SA, fps and the differences to the baseline). Everything goes to ``output/demo/``: one folder per
-tracker (``checkpoints/``, ``logs/``, ``test/`` as train.py and test.py lay them out) and ``report/`` with
-``performance.json``, ``report.md`` and the plots. A second run reuses every finished step. ``--budget`` scales
-the number of training samples (1.0 = the figure stated in the README).
+tracker (``checkpoints/``, ``logs/``, ``test/`` as train.py and test.py lay them out; ``<script>__budget<b>_seed<k>``
+for another ``--budget`` or ``--seed`` than the default) and ``report/`` with ``performance.json``, ``report.md`` and
+the plots of the last run. A second run reuses every finished step. ``--budget`` scales the number of training
+samples (1.0 = the figure stated in the README).
 """
 from __future__ import annotations
 
@@ -47,7 +48,8 @@ def demo_runs(out: Path, seed: int, budget: float) -> list[Run]:
     samples = max(int(round(SAMPLES_PER_EPOCH * budget / 64)) * 64, 64)
     options = (f"TRAIN.EPOCH={EPOCHS}", f"TEST.EPOCH={EPOCHS}", f"DATA.TRAIN.SAMPLE_PER_EPOCH={samples}",
                f"TRAIN.LR_DROP_EPOCH={EPOCHS - 1}", "TRAIN.VAL_EPOCH_INTERVAL=0", f"TRAIN.SAVE_INTERVAL={EPOCHS}")
-    return [Run(name=script, script=script, config="vit_tiny_synth", seed=seed, save_dir=out / script,
+    suffix = "" if (budget, seed) == (1.0, 0) else f"__budget{budget:g}_seed{seed}"
+    return [Run(name=script, script=script, config="vit_tiny_synth", seed=seed, save_dir=out / f"{script}{suffix}",
                 cfg_options=options) for script in SCRIPTS]
 
 

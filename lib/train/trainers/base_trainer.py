@@ -7,8 +7,8 @@ A checkpoint holds only tensors and plain Python values (it loads with ``torch.l
 ``net`` (state dict, unwrapped from DDP), ``optimizer``, ``scheduler``, ``scaler`` (the fp16 GradScaler's state, or
 None), ``epoch``, ``net_type``, ``script``, ``config_name``, ``seed``, ``cfg`` (plain dict), ``rng`` (rank 0's torch,
 CUDA, numpy and Python random states), ``rng_ranks`` (every rank's states under DDP, else None) and ``stats`` (the
-epoch's averaged train/val stats). Files are written atomically on rank 0, after the epoch's validation and scheduler step,
-so restoring one reproduces exactly the state an uninterrupted run had when it began the next epoch.
+epoch's averaged train/val stats). Files are written atomically on rank 0, after the epoch's validation and scheduler
+step, so restoring one reproduces exactly the state an uninterrupted run had when it began the next epoch.
 
 Resuming picks the newest checkpoint that loads; a truncated or corrupt file is skipped with a warning, and a run
 whose checkpoints all fail to load stops instead of training over them. A checkpoint saved with another seed or
@@ -311,8 +311,9 @@ class BaseTrainer:
 
     def restore(self, state: dict[str, Any], path: Path) -> None:
         """Load network, optimiser, scheduler, scaler, stats and this rank's RNG states from ``state`` (a checkpoint
-        that fits the network and passes :meth:`check_same_run`). Where the checkpoint was saved with another number of processes than this run's
-        and more than one runs now, every rank seeds its generators from the seed, its rank and the epoch instead."""
+        that fits the network and passes :meth:`check_same_run`). Where the checkpoint was saved with another number
+        of processes than this run's and more than one runs now, every rank seeds its generators from the seed, its
+        rank and the epoch instead."""
         problems = state_dict_mismatch(self.net, state["net"])
         if problems:
             raise CheckpointError(f"{path}: checkpoint does not fit the network {type(self.net).__name__} "
