@@ -229,7 +229,7 @@ def test_xyxy_conversion(tmp_path):
     ('{"res": [[10, 10, 10, 10], [NaN, 1, 2, 3], []]}', "frame 1 holds a value that is not a finite number"),
     ("10,10,10,10\n1,2,inf,4\n\n", "frame 1 holds a value that is not a finite number"),
     (json.dumps({"res": [GT, [1, 2], []]}), "frame 1 must be [x, y, w, h] or empty"),
-    ("10,10,10,10\nabc\n\n", "frame 1 holds a value that is not a finite number: ['abc']"),
+    ("10,10,10,10\nabc\n\n", "frame 1 holds a value that is not a finite number (NaN, infinity, text): ['abc']"),
     ("10,10,10,10\n\nnan\n", "frame 2 holds a value that is not a finite number"),
     (json.dumps({"res": [GT, [], [[1], [2], [3], [4]]]}), "frame 2 holds a value that is not a finite number"),
     (json.dumps({"res": [GT, ["x"], []]}), "frame 1 holds a value"),

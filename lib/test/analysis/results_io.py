@@ -113,7 +113,8 @@ def entries_to_arrays(entries: list[Any], source: str) -> tuple[np.ndarray, np.n
     flat = _as_numbers([value for frame in valued for value in entries[frame]])
     if flat is None or flat.size != int(lengths[valued].sum()):
         frame = next(int(f) for f in valued if _as_numbers(entries[f]) is None)
-        raise DataError(f"{source}: frame {frame} holds a value that is not a finite number: {entries[frame]!r}")
+        raise DataError(f"{source}: frame {frame} holds a value that is not a finite number (NaN, infinity, text): "
+                        f"{entries[frame]!r}")
     boxes[present] = flat[np.repeat(lengths[valued] == 4, lengths[valued])].reshape(-1, 4)
     return boxes, present
 
