@@ -23,8 +23,8 @@ import statistics
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-from lib.study.reproduce import (AUC_DECIMALS, DEFAULT_RULE_LABEL, Budget, DecodingRule, PairedGap,
-                                 aucs_by_split, large_val_curve, load_records, paired_gap, record_path, rule_aucs,
+from lib.study.reproduce import (DEFAULT_RULE_LABEL, Budget, DecodingRule, PairedGap, aucs_by_split,
+                                 large_val_curve, load_records, paired_gap, points_side, record_path, rule_aucs,
                                  seed_count, signed_points)
 from lib.study.studies import BAR_ROWS, Variant
 from lib.test.analysis.report import markdown_table
@@ -63,8 +63,7 @@ class Plateau:
     def holds(self) -> bool:
         """Every deciding gain at most ``tolerance``; False without any baseline record."""
         deciding = self.large_val_gains if self.uses_large_val else self.gains
-        return bool(deciding) and all(round(gain - self.tolerance, AUC_DECIMALS) <= 0
-                                      for gain in deciding.values())
+        return bool(deciding) and all(points_side(gain, self.tolerance) <= 0 for gain in deciding.values())
 
 
 def baseline_plateau(baseline: Variant, records: Sequence[dict[str, Any]], budget: Budget,
