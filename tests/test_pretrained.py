@@ -198,3 +198,109 @@ def test_official_layout_checkpoint_loads_strictly(vitb, tmp_path):
     assert torch.equal(vitb.state_dict()["box_head.conv5_size.bias"], sd["box_head.conv5_size.bias"])
     assert torch.equal(vitb.backbone.pos_embed_x.detach(), sd["backbone.pos_embed_x"])
     assert vitb.load_state_dict(lp.safe_load(path)["net"], strict=True).missing_keys == []
+
+
+# ---- the released file layouts: DropMAE's encoder, objects beside the weights, incomplete encoders ----
+
+def dropmae_encoder(grid: int = GRID, seed: int = 3) -> dict[str, torch.Tensor]:
+    """Encoder tensors as DropMAE's ``models_mae.py`` names them: no ``cls_token`` (the ``pos_embed`` keeps its
+    class slot), and the template / search frame-identity embeddings ``temporal_pos_embed_z`` / ``_x``."""
+    enc = mae_encoder(grid=grid, seed=seed)
+    del enc["cls_token"]
+    gen = torch.Generator().manual_seed(seed + 1)
+    enc["temporal_pos_embed_z"] = torch.randn(1, 1, DIM, generator=gen)
+    enc["temporal_pos_embed_x"] = torch.randn(1, 1, DIM, generator=gen)
+    return enc
+
+
+def save_with_foreign_objects(tmp_path, path, content: dict) -> None:
+    """``torch.save`` ``content`` plus what the public trainers store beside the weights: an ``argparse.Namespace``
+    (MAE/DropMAE ``args``), numpy statistics and an object of a class from a module that does not exist here
+    (OSTrack's ``lib.train.admin.settings``-style ``settings``)."""
+    import argparse
+    import importlib
+    import sys
+    import numpy as np
+
+    package = tmp_path / "foreign_pkg"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "settings.py").write_text("class Settings:\n    def __init__(self):\n        self.lr = 1e-4\n")
+    sys.path.insert(0, str(tmp_path))
+    try:
+        settings = importlib.import_module("foreign_pkg.settings").Settings()
+        torch.save({**content, "args": argparse.Namespace(P=0.1), "settings": settings,
+                    "stats": {"loss": np.float64(0.5), "curve": np.zeros(3)}}, path)
+    finally:
+        sys.path.remove(str(tmp_path))
+        for name in [n for n in sys.modules if n.startswith("foreign_pkg")]:
+            del sys.modules[name]
+
+
+def test_dropmae_layout_adds_frame_embeddings_to_the_track_grids(tmp_path):
+    """DropTrack adds temporal_pos_embed_z / _x to every template / search token beside the position embedding;
+    folded into pos_embed_z / pos_embed_x, the tokens are the same."""
+    enc = dropmae_encoder(grid=10)
+    path = tmp_path / "dropmae_pretrain_vit_tiny.pth"
+    save_with_foreign_objects(tmp_path, path, {"model": {**enc, **mae_decoder()}, "epoch": 1599})
+    model = tiny_model()
+    report = load_pretrained(model, path)
+    torch.testing.assert_close(model.backbone.pos_embed_z.detach(),
+                               grid_interp(enc["pos_embed"], 4) + enc["temporal_pos_embed_z"])
+    torch.testing.assert_close(model.backbone.pos_embed_x.detach(),
+                               grid_interp(enc["pos_embed"], 8) + enc["temporal_pos_embed_x"])
+    torch.testing.assert_close(model.backbone.blocks[1].attn.qkv.weight.detach(), enc["blocks.1.attn.qkv.weight"])
+    assert sorted(report.ignored) == sorted(mae_decoder())
+    assert "backbone.cls_token" in report.missing and not any(k.startswith("backbone.blocks") for k in report.missing)
+    z, x = images()
+    tokens = model.backbone.embed_tokens(z, x)
+    patches_x = model.backbone.patch_embed(x)
+    expected_x = patches_x + grid_interp(enc["pos_embed"], 8) + enc["temporal_pos_embed_x"]
+    torch.testing.assert_close(tokens[:, 16:], expected_x)
+
+
+def test_trainer_objects_beside_the_weights_are_read_as_placeholders(tmp_path):
+    """OSTrack's trainer stores settings and stats objects beside ``net``; the weights load with weights_only,
+    strictly, while a training checkpoint of this code with such objects is still refused."""
+    source, target = tiny_model(seed=1), tiny_model(seed=2)
+    path = tmp_path / "OSTrack_ep0300.pth.tar"
+    save_with_foreign_objects(tmp_path, path, {"net": source.state_dict(), "epoch": 300})
+    report = load_pretrained(target, path, strict=True)
+    assert report.missing == () and report.ignored == ()
+    z, x = images()
+    with torch.no_grad():
+        torch.testing.assert_close(target(z, x)["pred_boxes"], source(z, x)["pred_boxes"])
+    with pytest.raises(CheckpointError, match="refused.*Unsupported global: GLOBAL argparse.Namespace"):
+        lp.safe_load(path)
+
+
+@pytest.mark.parametrize("depth", [1, 3])
+def test_encoder_of_another_depth_is_refused(tmp_path, depth):
+    path = tmp_path / f"mae_depth{depth}.pth"
+    torch.save({"model": mae_encoder(depth=depth)}, path)
+    model = tiny_model()
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    with pytest.raises(CheckpointError, match="encoder does not match.*another depth"):
+        load_pretrained(model, path)
+    assert all(torch.equal(before[k], v) for k, v in model.state_dict().items())
+
+
+@pytest.mark.parametrize("change", ["no class slot", "one frame embedding", "frame embedding shape"])
+def test_malformed_position_or_frame_embedding_is_refused_before_copying(tmp_path, change):
+    enc = dropmae_encoder()
+    if change == "no class slot":
+        enc["pos_embed"] = enc["pos_embed"][:, 1:]
+        expected = "pos_embed has 36 tokens, not 1 class slot"
+    elif change == "one frame embedding":
+        del enc["temporal_pos_embed_x"]
+        expected = "temporal_pos_embed_z needs temporal_pos_embed_x"
+    else:
+        enc["temporal_pos_embed_x"] = torch.zeros(1, 2, DIM)
+        expected = r"temporal_pos_embed_x has shape \(1, 2, 32\)"
+    path = tmp_path / "dropmae_bad.pth"
+    torch.save({"model": enc}, path)
+    model = tiny_model()
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    with pytest.raises(CheckpointError, match=expected):
+        load_pretrained(model, path)
+    assert all(torch.equal(before[k], v) for k, v in model.state_dict().items())

@@ -149,9 +149,12 @@ def _truncated_checkpoint(tmp: Path, world: dict[str, Path]) -> list[str]:
 
 
 def _unsafe_checkpoint(tmp: Path, world: dict[str, Path]) -> list[str]:
-    path = tmp / "unsafe.pth.tar"
-    torch.save({"net": {}, "hook": os.getcwd}, path)  # a callable: loading it would need arbitrary unpickling
-    return _test_py(tmp, world, checkpoint=path)
+    """A training checkpoint of the run being resumed that holds a callable (pretrained and tested files read such
+    objects as inert placeholders, the trainer's own checkpoints refuse them)."""
+    folder = tmp / "resume" / "checkpoints" / "train" / "ostrack" / CONFIG
+    folder.mkdir(parents=True)
+    torch.save({"net": {}, "hook": os.getcwd}, folder / "OSTrack_ep0001.pth.tar")
+    return _train_py(tmp, *TINY_TRAIN, "TRAIN.EPOCH=2", save_dir=tmp / "resume")
 
 
 def _train_py(tmp: Path, *options: str, save_dir: Path | None = None, extra: tuple[str, ...] = ()) -> list[str]:
@@ -202,7 +205,8 @@ CASES = [
     Case("checkpoint of another architecture", _other_architecture,
          ("other.pth.tar", "backbone.cls_token", "(1, 1, 48)")),
     Case("truncated checkpoint", _truncated_checkpoint, ("truncated.pth.tar", "truncated or corrupt")),
-    Case("checkpoint that needs unpickling", _unsafe_checkpoint, ("unsafe.pth.tar", "arbitrary unpickling")),
+    Case("checkpoint that needs unpickling", _unsafe_checkpoint, ("OSTrack_ep0001.pth.tar", "none of the 1 checkpoints"),
+         f"resume/checkpoints/train/ostrack/{CONFIG}/OSTrack_ep0002.pth.tar"),
     Case("pretrained file missing", lambda t, w: _train_py(t, *TINY_TRAIN, f"MODEL.PRETRAIN_FILE={t / 'mae.pth'}"),
          ("mae.pth", "MODEL.PRETRAIN_FILE not found"), "out/checkpoints"),
     Case("--nproc_per_node above the devices", lambda t, w: _train_py(

@@ -5,15 +5,23 @@ Two layouts are recognised by their top-level key:
 * ``model``: an MAE or DropMAE checkpoint. Its encoder tensors (``patch_embed.*``, ``cls_token``, ``pos_embed``,
   ``blocks.*``, ``norm.*``) go into ``model.backbone``; the decoder (``decoder_*``), ``mask_token`` and anything
   else are ignored. The position grid is interpolated to the backbone's ``pos_embed`` and to the template and
-  search grids (``pos_embed_z``, ``pos_embed_x``).
+  search grids (``pos_embed_z``, ``pos_embed_x``). DropMAE has no ``cls_token`` but two frame-identity
+  embeddings, ``temporal_pos_embed_z`` and ``temporal_pos_embed_x`` (1, 1, C), which DropTrack adds to every
+  template and search token beside the position embedding; here they are added into ``pos_embed_z`` and
+  ``pos_embed_x``, which gives the same tokens without new parameters.
 * ``net``: an OSTrack checkpoint (the whole model, as written by OSTrack's trainer), loaded key by key.
 
-Files are read with ``torch.load(..., weights_only=True)``. Any shape mismatch refuses the whole file before a
-single tensor is copied.
+Files are read with ``torch.load(..., weights_only=True)``; objects that hold no weights (OSTrack's trainer
+settings, MAE's ``argparse.Namespace`` of arguments) are read as inert placeholders
+(:func:`lib.utils.checkpoint.safe_load` with ``opaque_objects``). The backbone must be complete: an encoder tensor
+of the model that the file lacks (other than ``cls_token``, which OSTrack does not use), or a ``blocks.*`` tensor
+of the file that the model lacks (another depth), refuses the file. So do shape mismatches and a ``pos_embed``
+that is not a class slot plus a square grid, all before a single tensor is copied.
 """
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
@@ -29,6 +37,8 @@ logger = logging.getLogger(__name__)
 _ENCODER_KEYS = ("cls_token", "pos_embed")
 _ENCODER_PREFIXES = ("patch_embed.", "blocks.", "norm.")
 _DERIVED_POS = ("backbone.pos_embed_z", "backbone.pos_embed_x")
+_FRAME_EMBEDS = ("temporal_pos_embed_z", "temporal_pos_embed_x")  # DropMAE's template / search frame identity
+_OPTIONAL = ("backbone.cls_token",)  # unused by OSTrack's one-stream backbone; DropMAE has none
 _SHOWN_MISMATCHES = 5
 
 
@@ -56,7 +66,7 @@ def _tensor_dict(state: object, path: Path, key: str) -> dict[str, torch.Tensor]
 
 def _read(path: Path) -> tuple[str, dict[str, torch.Tensor]]:
     """-> (kind, tensors) of the file, tensors named as in the file."""
-    checkpoint = safe_load(path)
+    checkpoint = safe_load(path, opaque_objects=True)
     if isinstance(checkpoint, Mapping) and "net" in checkpoint:
         return "ostrack", _tensor_dict(checkpoint["net"], path, "net")
     if isinstance(checkpoint, Mapping) and "model" in checkpoint:
@@ -75,6 +85,42 @@ def _map_names(kind: str, tensors: dict[str, torch.Tensor]) -> tuple[dict[str, t
         else:
             ignored.append(name)
     return mapped, ignored
+
+
+def _take_frame_embeds(path: Path, tensors: dict[str, torch.Tensor],
+                       dim: int) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """Remove DropMAE's (template, search) frame-identity embeddings from ``tensors``; each must be (1, 1, dim)."""
+    found = [name for name in _FRAME_EMBEDS if name in tensors]
+    if not found:
+        return None
+    absent = [name for name in (*_FRAME_EMBEDS, "pos_embed") if name not in tensors]
+    if absent:
+        raise CheckpointError(f"{path}: {found[0]} needs {' and '.join(absent)} beside it (a DropMAE file holds "
+                              f"all three)")
+    embeds = tuple(tensors.pop(name) for name in _FRAME_EMBEDS)
+    for name, tensor in zip(_FRAME_EMBEDS, embeds):
+        if tuple(tensor.shape) != (1, 1, dim):
+            raise CheckpointError(f"{path}: {name} has shape {tuple(tensor.shape)}, the model needs (1, 1, {dim})")
+    return embeds[0], embeds[1]
+
+
+def _check_pos_grid(path: Path, pos_embed: torch.Tensor, start: int) -> None:
+    """CheckpointError unless ``pos_embed`` (1, start + G*G, C) holds ``start`` class slots and a square grid."""
+    grid = pos_embed.shape[1] - start
+    if grid <= 0 or math.isqrt(grid) ** 2 != grid:
+        raise CheckpointError(f"{path}: pos_embed has {pos_embed.shape[1]} tokens, not {start} class slot(s) plus a "
+                              f"square grid")
+
+
+def _refuse_partial_encoder(path: Path, targets: dict[str, torch.Tensor], loaded: set[str],
+                            ignored: list[str]) -> None:
+    """CheckpointError when the file does not fill the model's encoder or holds blocks that the model lacks."""
+    missing = [n for n in targets if n.startswith("backbone.") and n not in loaded and n not in _OPTIONAL]
+    extra = [n for n in ignored if n.removeprefix("backbone.").startswith("blocks.")]
+    if missing or extra:
+        raise CheckpointError(f"{path}: the encoder does not match the model's ({len(missing)} backbone tensors "
+                              f"missing, first {missing[:2]}; {len(extra)} block tensors the model lacks, first "
+                              f"{extra[:2]}): another depth or layout?")
 
 
 def _shape_problem(name: str, tensor: torch.Tensor, target: torch.Tensor, kind: str) -> bool:
@@ -104,19 +150,24 @@ def load_pretrained(model: nn.Module, path: str | Path, strict: bool = False) ->
 
     Raises:
         CheckpointError: unreadable file, unknown layout, shape mismatches, no tensor in common with the model,
-            or (``strict``) missing or ignored tensors. The model is unchanged then.
+            an incomplete encoder or one of another depth, a malformed ``pos_embed`` or frame embedding, or
+            (``strict``) missing or ignored tensors. The model is unchanged then.
     """
     path = Path(path)
     kind, tensors = _read(path)
-    mapped, ignored = _map_names(kind, tensors)
     targets = model.state_dict()
+    frame_embeds = _take_frame_embeds(path, tensors, model.backbone.pos_embed.shape[2]) if kind == "mae" else None
+    mapped, ignored = _map_names(kind, tensors)
     ignored += [name for name in mapped if name not in targets]
     mapped = {name: tensor for name, tensor in mapped.items() if name in targets}
     if not mapped:
         raise CheckpointError(f"{path}: no tensor matches the model (checkpoint of another architecture?)")
     _refuse_mismatches(path, mapped, targets, kind)
     pos_embed = mapped.pop("backbone.pos_embed") if kind == "mae" and "backbone.pos_embed" in mapped else None
+    if pos_embed is not None:
+        _check_pos_grid(path, pos_embed, model.backbone.patch_start_index)
     loaded = set(mapped) | ({"backbone.pos_embed", *_DERIVED_POS} if pos_embed is not None else set())
+    _refuse_partial_encoder(path, targets, loaded, ignored)
     missing = tuple(name for name in targets if name not in loaded)
     if strict and (missing or ignored):
         raise CheckpointError(f"{path}: strict loading failed, {len(missing)} missing (first: {list(missing[:3])}),"
@@ -124,7 +175,7 @@ def load_pretrained(model: nn.Module, path: str | Path, strict: bool = False) ->
     with torch.no_grad():
         model.load_state_dict(mapped, strict=False)
         if pos_embed is not None:
-            model.backbone.load_pos_embed(pos_embed)
+            model.backbone.load_pos_embed(pos_embed, frame_embeds)
     report = LoadReport(str(path), kind, tuple(n for n in targets if n in loaded), missing, tuple(ignored))
     logger.info("pretrained weights %s", report.summary())
     return report

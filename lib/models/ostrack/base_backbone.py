@@ -67,13 +67,20 @@ class BaseBackbone(nn.Module):
         return interpolate_pos_grid(patch_pos, self.template_grid), interpolate_pos_grid(patch_pos, self.search_grid)
 
     @torch.no_grad()
-    def load_pos_embed(self, pos_embed: torch.Tensor) -> None:
-        """Set ``pos_embed`` from a pretrained (1, start + G*G, C) tensor (any G) and re-derive ``pos_embed_z/x``."""
+    def load_pos_embed(self, pos_embed: torch.Tensor,
+                       frame_embeds: tuple[torch.Tensor, torch.Tensor] | None = None) -> None:
+        """Set ``pos_embed`` from a pretrained (1, start + G*G, C) tensor (any G) and re-derive ``pos_embed_z/x``.
+
+        ``frame_embeds``: optional (1, 1, C) template and search embeddings (DropMAE's frame identity), added to
+        every position of ``pos_embed_z`` and ``pos_embed_x`` respectively.
+        """
         start = self.patch_start_index
         own_grid = self.patch_embed.grid_size
         patch_pos = interpolate_pos_grid(pos_embed[:, start:, :].float(), own_grid)
         self.pos_embed.copy_(torch.cat([pos_embed[:, :start, :].float(), patch_pos], dim=1))
         pos_z, pos_x = self.track_pos_embeds(pos_embed)
+        if frame_embeds is not None:
+            pos_z, pos_x = pos_z + frame_embeds[0].float(), pos_x + frame_embeds[1].float()
         self.pos_embed_z.copy_(pos_z)
         self.pos_embed_x.copy_(pos_x)
 
