@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import shutil
 import signal
 import subprocess
 import sys
@@ -157,6 +158,12 @@ def _unsafe_checkpoint(tmp: Path, world: dict[str, Path]) -> list[str]:
     return _train_py(tmp, *TINY_TRAIN, "TRAIN.EPOCH=2", save_dir=tmp / "resume")
 
 
+def _generate_into_real_data(tmp: Path, world: dict[str, Path]) -> list[str]:
+    """make_synthetic.py with ``--out`` at a folder of real sequences (no synth_config.json)."""
+    shutil.copytree(world["data"], tmp / "real")
+    return command("make_synthetic.py", "--out", str(tmp / "real"), "--splits", "test=1", "--frames", "3")
+
+
 def _train_py(tmp: Path, *options: str, save_dir: Path | None = None, extra: tuple[str, ...] = ()) -> list[str]:
     args = ["--script", "ostrack", "--config", CONFIG, "--save_dir", str(save_dir or tmp / "out"), *extra]
     return command("train.py", *args, *(["--cfg-options", *options] if options else []))
@@ -222,6 +229,10 @@ CASES = [
     Case("generator: split name with ..", lambda t, w: command("make_synthetic.py", "--out", str(t / "out"),
                                                                "--splits", "../x=1", "--frames", "3"),
          ("--splits", "../x=1")),
+    Case("generator: --out not a benchmark", _generate_into_real_data, ("not empty and holds no synth_config.json",),
+         "real/test/synth_test_0000"),
+    Case("demo: --budget not a number", lambda t, w: command("demo.py", "--budget", "nan", "--out", str(t / "out")),
+         ("--budget must be a positive number, got nan",)),
 ]
 
 

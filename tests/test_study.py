@@ -13,7 +13,7 @@ import pytest
 from conftest import write_tiny_dataset
 from lib.registry import REPO_ROOT, get_script
 from lib.study import reproduce
-from lib.study.pipeline import ensure_benchmark
+from lib.study.pipeline import RUN_DATA_FILE, Run, ensure_benchmark, train
 from lib.study.reproduce import (DECODING_RULES, Budget, complete_run, execute_run, load_records, parse_seeds,
                                   record_path, rules_table, run_study, score_holdout, score_rule, seed_agreement,
                                   study_table, val_curve_figure)
@@ -159,6 +159,34 @@ def test_a_held_out_set_of_the_other_crossover_model_is_refused(tmp_path: Path) 
     ensure_benchmark(root, {"test": 1}, "3", seed=1)  # a folder without a config passes for the default model
     with pytest.raises(ConfigError, match="no synth_config.json, so not a benchmark with 'invert' crossovers"):
         ensure_benchmark(root, {"test": 1}, "3", seed=1, crossover="invert")
+
+
+def test_a_benchmark_of_another_seed_or_frame_count_is_refused(tmp_path: Path) -> None:
+    root = tmp_path / "synth_ir"
+    generate_dataset(root, 1, [("test", 1)], FrameRange(3, 3), progress=False)
+    ensure_benchmark(root, {"test": 1}, "3", seed=1)
+    with pytest.raises(ConfigError, match="generated with seed 1 and frames 3:3, not seed 2 and frames 3; use "
+                                          "another folder"):
+        ensure_benchmark(root, {"test": 1}, "3", seed=2)
+    with pytest.raises(ConfigError, match="not seed 1 and frames 4"):
+        ensure_benchmark(root, {"test": 1}, "4", seed=1)
+
+
+def test_training_reads_the_given_benchmark_and_its_folder_keeps_it(study_env: Path) -> None:
+    """``train(run, data)`` trains on ``data``, not on env_settings' folder (here without a train split), and a
+    run folder that trained on one benchmark refuses another one."""
+    other = write_tiny_dataset(study_env / "other" / "synth_ir", {"train": 2, "val": 1}, num_frames=10)
+    shutil.rmtree(study_env / "data" / "synth_ir" / "train")
+    run = Run(name="ostrack", script="ostrack", config="vit_tiny_synth", seed=0, save_dir=study_env / "run",
+              cfg_options=(*TINY_OPTIONS, "TRAIN.EPOCH=1", "DATA.TRAIN.SAMPLE_PER_EPOCH=32",
+                           "TRAIN.VAL_EPOCH_INTERVAL=0"))
+    assert train(run, other).is_file()
+    assert json.loads((run.save_dir / RUN_DATA_FILE).read_text()) == {"synth_ir_dir": str(other.resolve())}
+    with pytest.raises(ConfigError, match=f"{RUN_DATA_FILE}: .* holds a run on the benchmark .*other/synth_ir, not "
+                                          ".*data/synth_ir; use another output folder"):
+        train(run, study_env / "data" / "synth_ir")
+    with pytest.raises(DataError, match="synth_ir/train: dataset folder not found"):
+        train(dataclasses.replace(run, save_dir=study_env / "run2"))
 
 
 def test_every_study_variant_loads_and_unknown_studies_are_refused() -> None:

@@ -14,11 +14,13 @@ from lib.synthetic import FrameRange, generate_dataset, iter_sequence, simulate_
 from lib.synthetic.montage import make_montage
 from lib.synthetic.stats import CHECKS, compute_statistics, read_dataset
 from lib.synthetic.target import CROSSOVER_TROUGHS, contrast_path
+from lib.synthetic import writer
 from lib.synthetic.writer import CONFIG_FILE
 from lib.test.evaluation.datasets import get_dataset
 from lib.train.dataset.antiuav410 import AntiUAV410
-from lib.utils.antiuav_io import ATTRIBUTES, list_sequences, load_sequence, parse_labels, read_attributes
-from lib.utils.errors import CmrError
+from lib.utils.antiuav_io import (ATTRIBUTES, INCOMPLETE_MARKER, list_sequences, load_sequence, parse_labels,
+                                  read_attributes)
+from lib.utils.errors import CmrError, DataError
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "tracking" / "make_synthetic.py"
@@ -114,7 +116,7 @@ def _run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, timeout=120)
 
 
-@pytest.mark.parametrize("args", [("--frames", "0"), ("--splits", "train=x"), ("--frames", "9:3")])
+@pytest.mark.parametrize("args", [("--frames", "0"), ("--splits", "train=x"), ("--frames", "9:3"), ("--frames", "²")])
 def test_bad_arguments_one_line_error(args: tuple[str, ...], tmp_path: Path) -> None:
     result = _run("--out", str(tmp_path / "o"), *args)
     assert result.returncode != 0 and result.stderr.startswith("error: ") and result.stderr.count("\n") == 1
@@ -139,7 +141,7 @@ def test_resume_keeps_complete_and_replaces_incomplete(small_set: Path, tmp_path
     (out / "train" / "synth_train_0001" / "000004.jpg").unlink()
     (out / "train" / ".tmp-synth_train_0002").mkdir()
     counts = generate_dataset(out, 3, [("train", 2), ("test", 1)], SMALL, progress=False)
-    assert counts == {"written": 1, "kept": 2}
+    assert counts == {"written": 1, "kept": 2, "others": 0}
     assert kept.stat().st_ino == inode
     assert _files(out) == reference
     with pytest.raises(CmrError, match=CONFIG_FILE):
@@ -195,3 +197,49 @@ def test_the_crossover_model_is_recorded_and_a_rerun_with_another_is_refused(tmp
     assert not (tmp_path / "x").exists()
     result = _run("--out", str(tmp_path / "y"), "--crossover", "none")
     assert result.returncode != 0 and not (tmp_path / "y").exists()
+
+
+def test_an_interrupted_generation_is_refused_by_readers_until_a_rerun_completes_it(
+        small_set: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "a"
+    real_write = writer.write_sequence
+    written = []
+
+    def interrupted(split_dir, sim, *args):
+        if len(written) == 1:
+            raise KeyboardInterrupt
+        written.append(sim.name)
+        real_write(split_dir, sim, *args)
+
+    monkeypatch.setattr(writer, "write_sequence", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        generate_dataset(out, 3, [("train", 2), ("test", 1)], SMALL, progress=False)
+    assert (out / INCOMPLETE_MARKER).exists() and (out / "train" / "synth_train_0000").is_dir()
+    for read in (lambda: list_sequences(out / "train"), lambda: get_dataset("synth_ir_train", root=out),
+                 lambda: AntiUAV410(out, "train", "SYNTH_IR_train")):
+        with pytest.raises(DataError, match=f"{out}: its generation has not completed"):
+            read()
+    monkeypatch.setattr(writer, "write_sequence", real_write)
+    assert generate_dataset(out, 3, [("train", 2), ("test", 1)], SMALL, progress=False) == {
+        "written": 2, "kept": 1, "others": 0}
+    assert not (out / INCOMPLETE_MARKER).exists() and _files(out) == _files(small_set)
+
+
+def test_a_folder_that_is_not_a_benchmark_is_refused_and_a_smaller_rerun_names_the_rest(tmp_path: Path) -> None:
+    real = tmp_path / "Anti-UAV410"
+    (real / "test" / "20190925_real_1").mkdir(parents=True)
+    with pytest.raises(CmrError, match="Anti-UAV410: not empty and holds no synth_config.json, so not a synthetic "
+                                       "benchmark"):
+        generate_dataset(real, 0, [("test", 1)], SMALL, progress=False)
+    assert sorted(p.name for p in (real / "test").iterdir()) == ["20190925_real_1"]
+    out = tmp_path / "b"
+    generate_dataset(out, 0, [("test", 3)], FrameRange(3, 3), progress=False)
+    assert generate_dataset(out, 0, [("test", 1)], FrameRange(3, 3), progress=False) == {
+        "written": 0, "kept": 1, "others": 2}
+
+
+def test_two_frame_sequences_with_exits_are_written(tmp_path: Path) -> None:
+    """Seed 7's val split stages an exit from the frame (OV), which needs a start frame inside a 2-frame sequence."""
+    out = tmp_path / "two"
+    generate_dataset(out, 7, [("val", 2)], FrameRange(2, 2), progress=False)
+    assert [len(load_sequence(out / "val" / name)[0]) for name in list_sequences(out / "val")] == [2, 2]

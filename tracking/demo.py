@@ -6,7 +6,8 @@ as ``python tracking/make_synthetic.py --out data/synth_ir --seed 0 --splits tra
 tracks the synthetic test split with both, scores both with the Anti-UAV410 toolkit and prints the comparison
 (AUC, P, P_norm, SA, fps and the differences to the baseline). Everything goes to ``output/demo/``: one folder per
 tracker (``checkpoints/``, ``logs/``, ``test/`` as train.py and test.py lay them out; ``<script>__budget<b>_seed<k>``
-for another ``--budget`` or ``--seed`` than the default) and ``report/`` with ``performance.json``, ``report.md`` and
+for another ``--budget`` or ``--seed`` than the default; another ``--seed`` also generates its own benchmark,
+``data/synth_ir_seed<k>``) and ``report/`` with ``performance.json``, ``report.md`` and
 the plots of the last run. A second run reuses every finished step. ``--budget`` scales the number of training
 samples (1.0 = the figure stated in the README).
 """
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import time
 from pathlib import Path
 
@@ -38,7 +40,8 @@ def parse_args() -> argparse.Namespace:
                         help=f"scales the training samples ({EPOCHS} epochs x {SAMPLES_PER_EPOCH} samples at 1.0)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the benchmark and of both trainings")
     parser.add_argument("--out", default=str(REPO_ROOT / "output" / "demo"), help="output folder")
-    parser.add_argument("--data", default=None, help="synthetic benchmark folder (default: env synth_ir_dir)")
+    parser.add_argument("--data", default=None, help="synthetic benchmark folder (default: env synth_ir_dir, "
+                                                     "with _seed<k> appended for --seed k other than 0)")
     parser.add_argument("--threads", type=int, default=0, help="tracking worker processes (0: in this process)")
     return parser.parse_args()
 
@@ -47,10 +50,16 @@ def demo_runs(out: Path, seed: int, budget: float) -> list[Run]:
     """The two trainings, with the same data, schedule and seed; only the script differs."""
     samples = max(int(round(SAMPLES_PER_EPOCH * budget / 64)) * 64, 64)
     options = (f"TRAIN.EPOCH={EPOCHS}", f"TEST.EPOCH={EPOCHS}", f"DATA.TRAIN.SAMPLE_PER_EPOCH={samples}",
-               f"TRAIN.LR_DROP_EPOCH={EPOCHS - 1}", "TRAIN.VAL_EPOCH_INTERVAL=0", f"TRAIN.SAVE_INTERVAL={EPOCHS}")
+               f"TRAIN.LR_DROP_EPOCH={EPOCHS - 1}", "TRAIN.VAL_EPOCH_INTERVAL=0", "TRAIN.SAVE_INTERVAL=1")
     suffix = "" if (budget, seed) == (1.0, 0) else f"__budget{budget:g}_seed{seed}"
     return [Run(name=script, script=script, config="vit_tiny_synth", seed=seed, save_dir=out / f"{script}{suffix}",
                 cfg_options=options) for script in SCRIPTS]
+
+
+def default_data(seed: int) -> Path:
+    """The benchmark folder of ``--seed``: ``env_settings().synth_ir_dir`` for 0, ``<it>_seed<k>`` for another."""
+    root = env_settings().synth_ir_dir
+    return root if seed == 0 else root.with_name(f"{root.name}_seed{seed}")
 
 
 def step(index: int, total: int, title: str) -> float:
@@ -60,11 +69,11 @@ def step(index: int, total: int, title: str) -> float:
 
 def main() -> int:
     args = parse_args()
-    if args.budget <= 0:
-        raise ConfigError(f"--budget must be positive, got {args.budget}")
+    if not math.isfinite(args.budget) or args.budget <= 0:
+        raise ConfigError(f"--budget must be a positive number, got {args.budget}")
     torch.set_num_threads(max(torch.get_num_threads(), 1))
     out = Path(args.out).resolve()
-    data = Path(args.data).resolve() if args.data else env_settings().synth_ir_dir
+    data = Path(args.data).resolve() if args.data else default_data(args.seed)
     runs = demo_runs(out, args.seed, args.budget)
     total = 2 + 2 * len(runs)
     started = time.perf_counter()
@@ -74,7 +83,7 @@ def main() -> int:
     results = {}
     for k, run in enumerate(runs):
         step(2 + k, total, f"training {run.name} ({run.config}, seed {run.seed})")
-        train(run)
+        train(run, data)
     for k, run in enumerate(runs):
         step(2 + len(runs) + k, total, f"tracking synth_ir_test with {run.name}")
         results[run.name] = track(run, "synth_ir_test", sequences, EPOCHS, threads=args.threads)

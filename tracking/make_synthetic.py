@@ -50,7 +50,8 @@ def main() -> int:
     out = args.out or str(env_settings().synth_ir_dir)
     counts = generate_dataset(out, args.seed, splits, frames, progress=not args.no_progress,
                               crossover=args.crossover)
-    print(f"{out}: {counts['written']} sequences written, {counts['kept']} kept")
+    others = f", {counts['others']} more of an earlier run left in place" if counts["others"] else ""
+    print(f"{out}: {counts['written']} sequences written, {counts['kept']} kept{others}")
     return 0
 
 

@@ -8,6 +8,7 @@ run owns a folder ``<save_dir>`` that holds ``checkpoints/``, ``logs/`` and ``te
 """
 from __future__ import annotations
 
+import json
 import logging
 import subprocess
 import sys
@@ -16,20 +17,24 @@ from pathlib import Path
 
 from lib.registry import REPO_ROOT, get_script
 from lib.synthetic.target import DEFAULT_CROSSOVER
-from lib.synthetic.writer import CONFIG_FILE, read_config
+from lib.synthetic.writer import CONFIG_FILE, parse_frames, read_config
 from lib.test.evaluation.datasets import Sequence, get_dataset
 from lib.test.evaluation.running import run_dataset
 from lib.test.evaluation.tracker import Tracker
 from lib.test.parameter import build_parameters, default_checkpoint
+from lib.train.admin.environment import env_settings
 from lib.train.train_script import TrainRequest, run as run_training
-from lib.utils.antiuav_io import LABEL_FILE
+from lib.utils.antiuav_io import INCOMPLETE_MARKER, LABEL_FILE
 from lib.utils.errors import CmrError, ConfigError
+from lib.utils.io import atomic_write_json
 
 LOGGER = logging.getLogger("lib.study")
 BENCHMARK_SPLITS = {"train": 40, "val": 8, "test": 20}
 """Sequences per split of the built-in synthetic benchmark that the demo and the study train and score on."""
 BENCHMARK_FRAMES = "150"
 """Frames per sequence of the built-in benchmark (``make_synthetic.py --frames``)."""
+RUN_DATA_FILE = "synth_ir_root.json"
+"""In a run folder: the benchmark folder that the run trains on (:func:`claim_data`)."""
 
 
 @dataclass(frozen=True)
@@ -52,8 +57,9 @@ class Run:
 
 
 def benchmark_complete(root: Path, splits: dict[str, int]) -> bool:
-    """``root`` holds at least the requested number of labelled sequences in each split."""
-    return all(len(list((root / split).glob(f"*/{LABEL_FILE}"))) >= count for split, count in splits.items())
+    """``root`` holds at least the requested number of labelled sequences in each split and is not being
+    generated."""
+    return not (root / INCOMPLETE_MARKER).exists() and all(len(list((root / split).glob(f"*/{LABEL_FILE}"))) >= count for split, count in splits.items())
 
 
 def check_crossover_model(root: Path, crossover: str) -> None:
@@ -70,12 +76,26 @@ def check_crossover_model(root: Path, crossover: str) -> None:
                           f"needs {crossover!r}")
 
 
+def check_generation(root: Path, seed: int, frames: str) -> None:
+    """ConfigError when the ``synth_config.json`` of ``root`` records another generator seed or frame range than
+    ``seed`` and ``frames`` (``make_synthetic.py --frames`` syntax); a folder without one is taken as it is."""
+    if not (root / CONFIG_FILE).is_file():
+        return
+    found, wanted = read_config(root), parse_frames(frames)
+    if (found.seed, found.frames) != (seed, wanted):
+        raise ConfigError(f"{root / CONFIG_FILE}: the benchmark at {root} was generated with seed {found.seed} and "
+                          f"frames {found.frames.lo}:{found.frames.hi}, not seed {seed} and frames {frames}; "
+                          "use another folder")
+
+
 def ensure_benchmark(root: Path, splits: dict[str, int], frames: str, seed: int,
                      crossover: str = DEFAULT_CROSSOVER) -> None:
     """Generate the synthetic benchmark at ``root`` with ``tracking/make_synthetic.py`` (crossover model
-    ``crossover``) unless it is complete (the generator itself resumes an interrupted generation)."""
+    ``crossover``) unless it is complete (the generator itself resumes an interrupted generation). A complete one
+    must have been generated with ``seed``, ``frames`` and ``crossover`` (ConfigError otherwise)."""
     if benchmark_complete(root, splits):
         check_crossover_model(root, crossover)
+        check_generation(root, seed, frames)
         LOGGER.info("synthetic benchmark found at %s", root)
         return
     spec = ",".join(f"{split}={count}" for split, count in splits.items())
@@ -86,10 +106,30 @@ def ensure_benchmark(root: Path, splits: dict[str, int], frames: str, seed: int,
         raise CmrError(f"generating the synthetic benchmark at {root} failed (see the message above)")
 
 
-def train(run: Run) -> Path:
-    """Train ``run`` (resuming); return its last checkpoint."""
+def claim_data(run: Run, data: Path) -> None:
+    """Record in ``<save_dir>/{RUN_DATA_FILE}`` that ``run`` trains on the benchmark ``data``; ConfigError when the
+    folder already belongs to a run on another benchmark (its checkpoints and results would be reused)."""
+    path = run.save_dir / RUN_DATA_FILE
+    data = str(data.resolve())
+    if path.is_file():
+        try:
+            found = json.loads(path.read_text())["synth_ir_dir"]
+        except (OSError, json.JSONDecodeError, KeyError, TypeError) as err:
+            raise ConfigError(f"{path}: unreadable run record ({err}); move the folder away") from err
+        if found != data:
+            raise ConfigError(f"{path}: {run.save_dir} holds a run on the benchmark {found}, not {data}; use another "
+                              "output folder")
+        return
+    atomic_write_json(path, {"synth_ir_dir": data}, indent=1)
+
+
+def train(run: Run, data: Path | None = None) -> Path:
+    """Train ``run`` (resuming) on the ``SYNTH_IR_*`` datasets under ``data`` (default
+    ``env_settings().synth_ir_dir``); return its last checkpoint. See :func:`claim_data`."""
+    data = env_settings().synth_ir_dir if data is None else data
+    claim_data(run, data)
     run_training(TrainRequest(script=run.script, config=run.config, save_dir=run.save_dir.resolve(), seed=run.seed,
-                              cfg_options=run.cfg_options))
+                              cfg_options=run.cfg_options, synth_ir_dir=data))
     return run.checkpoint(run.cfg().TRAIN.EPOCH)
 
 

@@ -227,7 +227,7 @@ def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, ou
     notes the torch thread count of the training: float sums, and so the trained weights, depend on it)."""
     run = study_run(variant, seed, budget, out_root)
     started = time.perf_counter()
-    train(run)
+    train(run, data_root)
     trained = time.perf_counter()
     val, val_count = _val_curve(run, budget, data_root, 0, threads)
     chosen = _best_epoch(val)

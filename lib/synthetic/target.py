@@ -159,7 +159,7 @@ def trapezoid(n: int, start: int, ramp: int, hold: int) -> np.ndarray:
 def _exit_start(rng: np.random.Generator, n: int, length: int, avoid: list[slice]) -> int | None:
     """Random start of an event of ``length`` frames clear (by 10 frames) of the ``avoid`` windows, or None."""
     starts = [t for t in range(2, max(3, n - length))
-              if not any(w.start - length - 10 < t < w.stop + 10 for w in avoid)]
+              if t < n and not any(w.start - length - 10 < t < w.stop + 10 for w in avoid)]
     return int(rng.choice(starts)) if starts else None
 
 

@@ -5,9 +5,10 @@
 :func:`lib.utils.antiuav_io.list_sequences`), its attribute file is written atomically, and the folder is renamed
 into place last: a sequence folder that exists is complete. On a rerun, complete sequences are kept and anything
 else is regenerated; every sequence depends only on (seed, split, index, frames, crossover model), so the result
-is byte-identical. Temporary folders left by an interrupted run are removed. ``<out>/synth_config.json`` records
-the arguments (the crossover model only when it is not the default ``fade``); a rerun with another seed, frame
-range or crossover model is refused.
+is byte-identical. Temporary folders left by an interrupted run are removed, and until a run completes, the
+marker ``<out>/.generating`` makes every reader refuse the folder. ``<out>/synth_config.json`` records the
+arguments (the crossover model only when it is not the default ``fade``); a rerun with another seed, frame range
+or crossover model is refused, and so is an ``--out`` that is neither empty nor a benchmark.
 """
 from __future__ import annotations
 
@@ -26,7 +27,8 @@ from lib.synthetic.plan import FrameRange
 from lib.synthetic.render import SequenceRenderer
 from lib.synthetic.simulate import Simulation, sequence_name, simulate_sequence
 from lib.synthetic.target import CROSSOVER_TROUGHS, DEFAULT_CROSSOVER
-from lib.utils.antiuav_io import ATTRIBUTES, LABEL_FILE, check_sequence_name, format_attributes, read_label_file
+from lib.utils.antiuav_io import (ATTRIBUTES, INCOMPLETE_MARKER, LABEL_FILE, check_sequence_name, format_attributes,
+                                  list_sequences, read_label_file)
 from lib.utils.errors import CmrError, DataError
 from lib.utils.io import atomic_write_json, atomic_write_text
 
@@ -53,7 +55,7 @@ def parse_splits(text: str) -> list[tuple[str, int]]:
 def parse_frames(text: str) -> FrameRange:
     """``"150"`` or ``"100:300"`` (inclusive) -> FrameRange; zero, negative or reversed raise CmrError."""
     parts = text.split(":")
-    if len(parts) not in (1, 2) or not all(p.strip().isdigit() for p in parts):
+    if len(parts) not in (1, 2) or not all(re.fullmatch(r"[0-9]+", p.strip()) for p in parts):
         raise CmrError(f"--frames: expected N or LO:HI (positive integers), got {text!r}")
     lo, hi = int(parts[0]), int(parts[-1])
     if lo < 2 or hi < lo:
@@ -149,6 +151,9 @@ def _check_config(out: Path, seed: int, frames: FrameRange, crossover: str) -> N
         config["crossover"] = crossover
     path = out / CONFIG_FILE
     try:
+        if not path.is_file() and out.is_dir() and any(out.iterdir()):
+            raise CmrError(f"{out}: not empty and holds no {CONFIG_FILE}, so not a synthetic benchmark; use a new or "
+                           "empty --out")
         if path.is_file():
             found = json.loads(path.read_text())
             if isinstance(found, dict) and found.get("crossover") == DEFAULT_CROSSOVER:
@@ -167,14 +172,18 @@ def _check_config(out: Path, seed: int, frames: FrameRange, crossover: str) -> N
 def generate_dataset(out: str | Path, seed: int, splits: list[tuple[str, int]], frames: FrameRange,
                      progress: bool = True, crossover: str = DEFAULT_CROSSOVER) -> dict[str, int]:
     """Write (or complete) the benchmark with the crossover model ``crossover``; returns ``{"written": n,
-    "kept": m}``."""
+    "kept": m, "others": k}``, ``others`` counting sequences of the requested splits that an earlier, larger run
+    left (they stay). While it writes, ``<out>/{INCOMPLETE_MARKER}`` exists: readers refuse the folder then, so
+    an interrupted generation is not taken for a smaller benchmark (a rerun completes it)."""
     out = Path(out)
     _check_config(out, seed, frames, check_crossover(crossover, "--crossover"))
+    marker = out / INCOMPLETE_MARKER
+    marker.touch()
     for split, _ in splits:
         for stale in (out / split).glob(".tmp-*"):
             shutil.rmtree(stale, ignore_errors=True)
     jobs = [(split, index) for split, count in splits for index in range(count)]
-    counts = {"written": 0, "kept": 0}
+    counts = {"written": 0, "kept": 0, "others": 0}
     for split, index in tqdm(jobs, desc="synthetic sequences", unit="seq", disable=not progress):
         split_dir = out / split
         name = sequence_name(split, index)
@@ -184,4 +193,8 @@ def generate_dataset(out: str | Path, seed: int, splits: list[tuple[str, int]], 
             continue
         write_sequence(split_dir, sim, seed, split, index)
         counts["written"] += 1
+    marker.unlink()
+    for split, count in splits:
+        requested = {sequence_name(split, index) for index in range(count)}
+        counts["others"] += len(set(list_sequences(out / split)) - requested)
     return counts

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterable
 
@@ -20,6 +20,7 @@ from lib.registry import get_script
 from lib.train.base_functions import build_dataloaders
 from lib.train.optimization import get_optimizer_scheduler
 from lib.train.actors.base_actor import BaseActor
+from lib.train.admin.environment import env_settings
 from lib.train.trainers import LTRTrainer, TrainSettings
 from lib.train.trainers.base_trainer import seed_everything
 from lib.train.trainers.ltr_trainer import to_device
@@ -40,6 +41,8 @@ class TrainRequest:
         find_unused_parameters: force DistributedDataParallel's ``find_unused_parameters``; without it, the flag
             is set only when a probe step finds trainable parameters without gradient (OSTrack's unused
             ``backbone.cls_token`` and ``backbone.pos_embed``).
+        synth_ir_dir: root of the ``SYNTH_IR_*`` datasets instead of ``env_settings().synth_ir_dir`` (the demo's
+            and the study's ``--data``).
     """
 
     script: str
@@ -48,6 +51,7 @@ class TrainRequest:
     seed: int = 42
     cfg_options: tuple[str, ...] = ()
     find_unused_parameters: bool = False
+    synth_ir_dir: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -108,7 +112,10 @@ def run(request: TrainRequest) -> None:
                                  world_size=proc.world_size, device=proc.device)
         net = spec.build_model(cfg, training=True).to(proc.device)
         optimizer, scheduler = get_optimizer_scheduler(net, cfg)
-        train_loader, val_loader = build_dataloaders(cfg, request.seed, proc.rank, proc.world_size)
+        paths = env_settings()
+        if request.synth_ir_dir is not None:
+            paths = replace(paths, synth_ir_dir=Path(request.synth_ir_dir).resolve())
+        train_loader, val_loader = build_dataloaders(cfg, request.seed, proc.rank, proc.world_size, paths)
         actor = spec.actor_class()(net, cfg)
         if proc.world_size > 1:
             unused = request.find_unused_parameters or bool(unused_parameters(actor, train_loader, proc.device))

@@ -27,6 +27,8 @@ from lib.utils.errors import DataError
 
 LOGGER = logging.getLogger(__name__)
 LABEL_FILE = "IR_label.json"
+INCOMPLETE_MARKER = ".generating"
+"""Written beside the split folders by the synthetic generator while it writes a benchmark (lib.synthetic.writer)."""
 ATTRIBUTES = ("TC", "OV", "SV", "FM", "OC", "DBC", "TS", "SS", "MS", "NS")
 FRAME_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
@@ -169,8 +171,16 @@ def expected_frame_files(seq_dir: str | Path, num_frames: int) -> list[Path]:
 
 
 def list_sequences(split_dir: str | Path) -> list[str]:
-    """Sorted names of the sequence folders in ``split_dir`` (``att/`` and hidden folders excluded)."""
+    """Sorted names of the sequence folders in ``split_dir`` (``att/`` and hidden folders excluded).
+
+    Raises:
+        DataError: no such folder, no sequence in it, or its benchmark is being generated (or its generation was
+            interrupted): :data:`INCOMPLETE_MARKER` beside the split folder.
+    """
     split_dir = Path(split_dir)
+    if (split_dir.parent / INCOMPLETE_MARKER).exists():
+        raise DataError(f"{split_dir.parent}: its generation has not completed ({INCOMPLETE_MARKER} is there); rerun "
+                        "make_synthetic.py with the same arguments")
     if not split_dir.is_dir():
         raise DataError(f"{split_dir}: dataset folder not found")
     names = sorted(p.name for p in split_dir.iterdir() if p.is_dir() and p.name != "att" and not p.name.startswith("."))
