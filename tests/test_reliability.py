@@ -212,8 +212,8 @@ CASES = [
     Case("checkpoint of another architecture", _other_architecture,
          ("other.pth.tar", "backbone.cls_token", "(1, 1, 48)")),
     Case("truncated checkpoint", _truncated_checkpoint, ("truncated.pth.tar", "truncated or corrupt")),
-    Case("checkpoint that needs unpickling", _unsafe_checkpoint, ("OSTrack_ep0001.pth.tar", "none of the 1 checkpoints"),
-         f"resume/checkpoints/train/ostrack/{CONFIG}/OSTrack_ep0002.pth.tar"),
+    Case("checkpoint that needs unpickling", _unsafe_checkpoint,
+         ("OSTrack_ep0001.pth.tar", "none of the 1 checkpoints"), f"resume/checkpoints/train/ostrack/{CONFIG}/OSTrack_ep0002.pth.tar"),
     Case("pretrained file missing", lambda t, w: _train_py(t, *TINY_TRAIN, f"MODEL.PRETRAIN_FILE={t / 'mae.pth'}"),
          ("mae.pth", "MODEL.PRETRAIN_FILE not found"), "out/checkpoints"),
     Case("--nproc_per_node above the devices", lambda t, w: _train_py(

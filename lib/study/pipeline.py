@@ -59,7 +59,9 @@ class Run:
 def benchmark_complete(root: Path, splits: dict[str, int]) -> bool:
     """``root`` holds at least the requested number of labelled sequences in each split and is not being
     generated."""
-    return not (root / INCOMPLETE_MARKER).exists() and all(len(list((root / split).glob(f"*/{LABEL_FILE}"))) >= count for split, count in splits.items())
+    if (root / INCOMPLETE_MARKER).exists():
+        return False
+    return all(len(list((root / split).glob(f"*/{LABEL_FILE}"))) >= count for split, count in splits.items())
 
 
 def check_crossover_model(root: Path, crossover: str) -> None:
@@ -107,8 +109,9 @@ def ensure_benchmark(root: Path, splits: dict[str, int], frames: str, seed: int,
 
 
 def claim_data(run: Run, data: Path) -> None:
-    """Record in ``<save_dir>/{RUN_DATA_FILE}`` that ``run`` trains on the benchmark ``data``; ConfigError when the
-    folder already belongs to a run on another benchmark (its checkpoints and results would be reused)."""
+    """Record in ``<save_dir>/synth_ir_root.json`` (:data:`RUN_DATA_FILE`) that ``run`` trains on the benchmark
+    ``data``; ConfigError when the folder already belongs to a run on another benchmark (its checkpoints and
+    results would be reused)."""
     path = run.save_dir / RUN_DATA_FILE
     data = str(data.resolve())
     if path.is_file():

@@ -173,8 +173,8 @@ def generate_dataset(out: str | Path, seed: int, splits: list[tuple[str, int]], 
                      progress: bool = True, crossover: str = DEFAULT_CROSSOVER) -> dict[str, int]:
     """Write (or complete) the benchmark with the crossover model ``crossover``; returns ``{"written": n,
     "kept": m, "others": k}``, ``others`` counting sequences of the requested splits that an earlier, larger run
-    left (they stay). While it writes, ``<out>/{INCOMPLETE_MARKER}`` exists: readers refuse the folder then, so
-    an interrupted generation is not taken for a smaller benchmark (a rerun completes it)."""
+    left (they stay). While it writes, ``<out>/.generating`` (:data:`INCOMPLETE_MARKER`) exists: readers refuse
+    the folder then, so an interrupted generation is not taken for a smaller benchmark (a rerun completes it)."""
     out = Path(out)
     _check_config(out, seed, frames, check_crossover(crossover, "--crossover"))
     marker = out / INCOMPLETE_MARKER
