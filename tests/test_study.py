@@ -148,28 +148,22 @@ def test_jobs_train_runs_at_once_in_processes_of_their_own(study_env: Path, monk
         run_study("main", [0], TINY, data, study_env / "out", jobs=0)
 
 
-def test_a_held_out_set_of_the_other_crossover_model_is_refused(tmp_path: Path) -> None:
+def test_a_benchmark_of_another_crossover_model_seed_or_frame_count_is_refused(tmp_path: Path) -> None:
     root = tmp_path / "synth_ir_holdout"
     generate_dataset(root, 1, [("test", 1)], FrameRange(3, 3), progress=False)
     ensure_benchmark(root, {"test": 1}, "3", seed=1)
     with pytest.raises(ConfigError, match="synth_config.json: the benchmark at .* has 'fade' crossovers, this "
                                           "option needs 'invert'"):
         ensure_benchmark(root, {"test": 1}, "3", seed=1, crossover="invert")
-    (root / "synth_config.json").unlink()
-    ensure_benchmark(root, {"test": 1}, "3", seed=1)  # a folder without a config passes for the default model
-    with pytest.raises(ConfigError, match="no synth_config.json, so not a benchmark with 'invert' crossovers"):
-        ensure_benchmark(root, {"test": 1}, "3", seed=1, crossover="invert")
-
-
-def test_a_benchmark_of_another_seed_or_frame_count_is_refused(tmp_path: Path) -> None:
-    root = tmp_path / "synth_ir"
-    generate_dataset(root, 1, [("test", 1)], FrameRange(3, 3), progress=False)
-    ensure_benchmark(root, {"test": 1}, "3", seed=1)
     with pytest.raises(ConfigError, match="generated with seed 1 and frames 3:3, not seed 2 and frames 3; use "
                                           "another folder"):
         ensure_benchmark(root, {"test": 1}, "3", seed=2)
     with pytest.raises(ConfigError, match="not seed 1 and frames 4"):
         ensure_benchmark(root, {"test": 1}, "4", seed=1)
+    (root / "synth_config.json").unlink()
+    ensure_benchmark(root, {"test": 1}, "3", seed=1)  # a folder without a config passes for the default model
+    with pytest.raises(ConfigError, match="no synth_config.json, so not a benchmark with 'invert' crossovers"):
+        ensure_benchmark(root, {"test": 1}, "3", seed=1, crossover="invert")
 
 
 def test_training_reads_the_given_benchmark_and_its_folder_keeps_it(study_env: Path) -> None:
