@@ -1,6 +1,11 @@
 """Pretrained weights: MAE/DropMAE encoders, OSTrack checkpoints, the official ViT-B 256 layout, bad files."""
 from __future__ import annotations
 
+import argparse
+import importlib
+import sys
+
+import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
@@ -217,11 +222,6 @@ def save_with_foreign_objects(tmp_path, path, content: dict) -> None:
     """``torch.save`` ``content`` plus what the public trainers store beside the weights: an ``argparse.Namespace``
     (MAE/DropMAE ``args``), numpy statistics and an object of a class from a module that does not exist here
     (OSTrack's ``lib.train.admin.settings``-style ``settings``)."""
-    import argparse
-    import importlib
-    import sys
-    import numpy as np
-
     package = tmp_path / "foreign_pkg"
     package.mkdir()
     (package / "__init__.py").write_text("")

@@ -112,10 +112,10 @@ def _check_pos_grid(path: Path, pos_embed: torch.Tensor, start: int) -> None:
                               f"square grid")
 
 
-def _refuse_partial_encoder(path: Path, targets: dict[str, torch.Tensor], loaded: set[str],
-                            ignored: list[str]) -> None:
-    """CheckpointError when the file does not fill the model's encoder or holds blocks that the model lacks."""
-    missing = [n for n in targets if n.startswith("backbone.") and n not in loaded and n not in _OPTIONAL]
+def _refuse_partial_encoder(path: Path, missing: tuple[str, ...], ignored: list[str]) -> None:
+    """CheckpointError when the file does not fill the model's encoder (``missing``: the model tensors it does not
+    load) or holds blocks that the model lacks (among ``ignored``)."""
+    missing = [n for n in missing if n.startswith("backbone.") and n not in _OPTIONAL]
     extra = [n for n in ignored if n.removeprefix("backbone.").startswith("blocks.")]
     if missing or extra:
         raise CheckpointError(f"{path}: the encoder does not match the model's ({len(missing)} backbone tensors "
@@ -167,8 +167,8 @@ def load_pretrained(model: nn.Module, path: str | Path, strict: bool = False) ->
     if pos_embed is not None:
         _check_pos_grid(path, pos_embed, model.backbone.patch_start_index)
     loaded = set(mapped) | ({"backbone.pos_embed", *_DERIVED_POS} if pos_embed is not None else set())
-    _refuse_partial_encoder(path, targets, loaded, ignored)
     missing = tuple(name for name in targets if name not in loaded)
+    _refuse_partial_encoder(path, missing, ignored)
     if strict and (missing or ignored):
         raise CheckpointError(f"{path}: strict loading failed, {len(missing)} missing (first: {list(missing[:3])}),"
                               f" {len(ignored)} unexpected (first: {ignored[:3]})")
