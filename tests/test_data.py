@@ -150,6 +150,16 @@ def test_missing_frame_files_keep_their_place(own_copy: Path, caplog: pytest.Log
         dataset.get_frames(0, [3])
 
 
+def test_a_series_numbered_from_zero_keeps_its_numbers(own_copy: Path) -> None:
+    seq = own_copy / "train" / "seq_000"
+    for number in range(1, 13):
+        (seq / f"{number:06d}.jpg").rename(seq / f"{number - 1:06d}.jpg")
+    (seq / "000005.jpg").unlink()
+    dataset = AntiUAV410(own_copy, "train", "ANTIUAV410_train")
+    assert [dataset.frame_path(0, i).name for i in (0, 5, 6, 11)] == ["000000.jpg", "000005.jpg", "000006.jpg",
+                                                                      "000011.jpg"]
+
+
 def test_unreadable_frames_are_skipped_and_counted(own_copy: Path, caplog: pytest.LogCaptureFixture) -> None:
     seq = own_copy / "train" / "seq_000"
     (seq / "000003.jpg").write_bytes(b"not a jpeg at all")

@@ -142,7 +142,10 @@ def expected_frame_files(seq_dir: str | Path, num_frames: int) -> list[Path]:
 
     When the folder holds exactly that many images they are returned. When it holds fewer and the names are
     zero-padded numbers (``000001.jpg`` ...), the full numbered list is returned, missing files included, so that a
-    lost frame is met (and skipped or reported) where it is read rather than shifting every later frame.
+    lost frame is met (and skipped or reported) where it is read rather than shifting every later frame. A series
+    holding ``0`` is numbered from 0; any other is numbered from 1 (Anti-UAV410's ``000001``), so a series numbered
+    from 0 whose first file is lost cannot be told from one numbered from 1 whose last file is lost, and is read as
+    the latter.
 
     Raises:
         DataError: no frames, more frames than labels, or fewer frames with names that are not a numbered series.
