@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from conftest import assert_refused_in_one_line, write_fake_results
-from lib.study import reproduce
+from lib.study import records
 from lib.study.failures import benchmark_conditions, row_condition_counts, tracked_search_factor
-from lib.study.reproduce import Budget, record_path, results_folder
+from lib.study.records import Budget, record_path
+from lib.study.reproduce import results_folder
 from lib.study.studies import get_study
 from lib.synthetic import FrameRange, generate_dataset, simulate_sequence
 from lib.test.analysis.failures import (CONDITIONS, FrameConditions, classify_frames, conditions_table,
@@ -138,7 +139,7 @@ def test_the_simulation_follows_the_crossover_model_of_the_config(tmp_path: Path
 
 def test_a_rows_counts_sum_over_its_recorded_runs(synth_root: Path, tmp_path: Path,
                                                   monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(reproduce, "RESULTS_DIR", tmp_path / "results")
+    monkeypatch.setattr(records, "RESULTS_DIR", tmp_path / "results")
     variant = get_study("search_factor")[0]
     assert tracked_search_factor(variant) == 6.0 and tracked_search_factor(get_study("main")[0]) == 4.0
     sequences = get_dataset("synth_ir_test", root=synth_root)

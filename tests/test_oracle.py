@@ -12,10 +12,11 @@ import torch
 from conftest import assert_refused_in_one_line, write_fake_results
 from lib.registry import get_script
 from lib.study import oracle as study_oracle
-from lib.study import reproduce
+from lib.study import records
 from lib.study.failures import benchmark_conditions
 from lib.study.oracle import ORACLE_RUN_IDS, oracle_conditions, oracle_folder, oracle_table, shown_frames
-from lib.study.reproduce import Budget, record_path, results_folder, score_results, study_run
+from lib.study.records import Budget, record_path
+from lib.study.reproduce import results_folder, score_results, study_run
 from lib.study.studies import get_study
 from lib.synthetic import FrameRange, generate_dataset
 from lib.test.analysis.failures import FrameConditions
@@ -100,7 +101,7 @@ def synth_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_a_rows_table_tracks_each_mode_once_beside_the_records_own_auc(synth_root: Path, tmp_path: Path,
                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(reproduce, "RESULTS_DIR", tmp_path / "results")
+    monkeypatch.setattr(records, "RESULTS_DIR", tmp_path / "results")
     variant = next(v for v in get_study("search_factor") if v.name == "cmrtrack_fbn_cg_sf6")
     out, budget = tmp_path / "out", Budget()
     run = study_run(variant, 0, budget, out)

@@ -12,12 +12,11 @@ import pytest
 
 from conftest import write_tiny_dataset
 from lib.registry import REPO_ROOT, get_script
-from lib.study import reproduce
+from lib.study import records, reproduce, studies, tables
 from lib.study.pipeline import RUN_DATA_FILE, Run, ensure_benchmark, train
-from lib.study.reproduce import (DECODING_RULES, Budget, complete_run, execute_run, load_records, parse_seeds,
-                                  record_path, rules_table, run_study, score_holdout, score_rule, seed_agreement,
-                                  study_table, val_curve_figure)
-from lib.study import studies
+from lib.study.records import DECODING_RULES, Budget, load_records, parse_seeds, record_path
+from lib.study.reproduce import complete_run, execute_run, run_study, score_holdout, score_rule
+from lib.study.tables import rules_table, seed_agreement, study_table, val_curve_figure
 from lib.study.studies import STUDIES, get_study
 from lib.synthetic import FrameRange, generate_dataset
 from lib.utils.errors import ConfigError, DataError
@@ -27,7 +26,7 @@ from lib.utils.errors import ConfigError, DataError
 def study_env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     write_tiny_dataset(tmp_path / "data" / "synth_ir", {"train": 2, "val": 1, "test": 1}, num_frames=10)
     monkeypatch.setenv("CMRTRACK_DATA_DIR", str(tmp_path / "data"))
-    monkeypatch.setattr(reproduce, "RESULTS_DIR", tmp_path / "results")
+    monkeypatch.setattr(records, "RESULTS_DIR", tmp_path / "results")
     return tmp_path
 
 
@@ -97,7 +96,7 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
     both = json.loads(path.read_text())
     assert {k: both[k] for k in scored} == scored
     assert both["holdout_invert"]["sequences"] == 3 and both["holdout_invert"]["root"] == "holdout_invert"
-    assert reproduce.rule_aucs(both, None)["holdout_invert"] == both["holdout_invert"]["auc"]
+    assert records.rule_aucs(both, None)["holdout_invert"] == both["holdout_invert"]["auc"]
     assert reproduce.results_folder(variant, both, study_env / "out", None, "holdout_invert") == \
         (held_out_results / "vit_tiny_synth_082" / "synth_ir_test").resolve()
     assert len(list((held_out_results / "vit_tiny_synth_082" / "synth_ir_test").glob("seq_00[0-9].txt"))) == 3
@@ -453,13 +452,13 @@ def test_the_copy_of_a_study_table_in_the_results_doc_follows_the_table(tmp_path
     doc = tmp_path / "results.md"
     doc.write_text("# R\n\nGenerated in `docs/results/main.md`; val curves in it.\n\n| old | row |\n|---|---|\n\n"
                    "Budgets: old\n\nProse after.\n")
-    reproduce.sync_table_copy(doc, "main", ["| a |\n|---|\n| 1 |", "", "Budgets: new"])
+    tables.sync_table_copy(doc, "main", ["| a |\n|---|\n| 1 |", "", "Budgets: new"])
     assert doc.read_text() == ("# R\n\nGenerated in `docs/results/main.md`; val curves in it.\n\n| a |\n|---|\n| 1 |\n\n"
                                "Budgets: new\n\nProse after.\n")
     mtime = doc.stat().st_mtime_ns
-    reproduce.sync_table_copy(doc, "main", ["| a |\n|---|\n| 1 |", "", "Budgets: new"])
-    reproduce.sync_table_copy(doc, "ablation", ["| b |"])  # no copy of that table: nothing to do
+    tables.sync_table_copy(doc, "main", ["| a |\n|---|\n| 1 |", "", "Budgets: new"])
+    tables.sync_table_copy(doc, "ablation", ["| b |"])  # no copy of that table: nothing to do
     assert doc.stat().st_mtime_ns == mtime
     doc.write_text("Generated in `docs/results/main.md`\n\n| a |\nA sentence.\n| b |\n\nBudgets: x\n")
     with pytest.raises(DataError, match=r"results\.md:4: text inside the copy of the table of main\.md"):
-        reproduce.sync_table_copy(doc, "main", ["| c |", "", "Budgets: y"])
+        tables.sync_table_copy(doc, "main", ["| c |", "", "Budgets: y"])

@@ -21,7 +21,7 @@ from lib.registry import REPO_ROOT
 from lib.study.cli import add_budget_arguments, add_rules_argument, budget_from_args
 from lib.study.failures import benchmark_conditions, row_condition_counts
 from lib.study.pipeline import check_crossover_model
-from lib.study.reproduce import SPLIT_CROSSOVER, parse_rules, parse_seeds
+from lib.study.records import SPLIT_CROSSOVER, parse_rules, parse_seeds
 from lib.study.studies import STUDIES, get_study
 from lib.test.analysis.failures import FAST_PX, conditions_table
 from lib.train.admin.environment import env_settings

@@ -21,7 +21,7 @@ from lib.study.cli import add_budget_arguments, budget_from_args
 from lib.study.failures import benchmark_conditions
 from lib.study.oracle import oracle_conditions, oracle_table
 from lib.study.pipeline import check_crossover_model
-from lib.study.reproduce import SPLIT_CROSSOVER, parse_seeds
+from lib.study.records import SPLIT_CROSSOVER, parse_seeds
 from lib.study.studies import STUDIES, get_study
 from lib.test.analysis.failures import conditions_table
 from lib.train.admin.environment import env_settings

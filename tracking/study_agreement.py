@@ -9,7 +9,7 @@ import argparse
 
 import _init_paths  # noqa: F401
 
-from lib.study.reproduce import seed_agreement
+from lib.study.tables import seed_agreement
 from lib.utils.errors import run_cli
 
 

@@ -17,7 +17,7 @@ import _init_paths  # noqa: F401
 
 from lib.study.bar import bar_table, budget_table
 from lib.study.cli import add_budget_arguments, add_rules_argument, budget_from_args, parse_budget
-from lib.study.reproduce import parse_rules
+from lib.study.records import parse_rules
 from lib.study.studies import BAR_ROWS
 from lib.utils.errors import ConfigError, run_cli
 

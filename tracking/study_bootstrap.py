@@ -22,7 +22,8 @@ from lib.registry import REPO_ROOT
 from lib.study.bootstrap import bootstrap_table, oracle_table, parse_attribute
 from lib.study.cli import add_budget_arguments, add_rules_argument, budget_from_args
 from lib.study.pipeline import check_crossover_model
-from lib.study.reproduce import SPLIT_CROSSOVER, parse_rules, parse_seeds, reference_variant
+from lib.study.records import SPLIT_CROSSOVER, parse_rules, parse_seeds
+from lib.study.tables import reference_variant
 from lib.study.studies import STUDIES, get_study
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli

@@ -23,9 +23,9 @@ import statistics
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-from lib.study.reproduce import (DEFAULT_RULE_LABEL, Budget, DecodingRule, PairedGap, aucs_by_split,
-                                 large_val_curve, load_records, paired_gap, points_side, record_path, rule_aucs,
-                                 seed_count, signed_points)
+from lib.study.records import (DEFAULT_RULE_LABEL, Budget, DecodingRule, aucs_by_split, large_val_curve, load_records,
+                               record_path, rule_aucs)
+from lib.study.tables import PairedGap, paired_gap, points_side, seed_count, signed_points
 from lib.study.studies import BAR_ROWS, Variant
 from lib.test.analysis.report import markdown_table
 from lib.utils.errors import ConfigError

@@ -16,7 +16,8 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from lib.study.pipeline import load_split
-from lib.study.reproduce import SPLIT_NAMES, Budget, DecodingRule, ScoredSplit, load_records, sequence_aucs
+from lib.study.records import SPLIT_NAMES, Budget, DecodingRule, ScoredSplit, load_records
+from lib.study.reproduce import sequence_aucs
 from lib.study.studies import Variant
 from lib.test.analysis.bootstrap import check_bootstrap_options, paired_bootstrap
 from lib.test.analysis.report import markdown_table

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from lib.study.reproduce import DECODING_RULES, Budget
+from lib.study.records import DECODING_RULES, Budget
 from lib.utils.errors import ConfigError
 
 
@@ -47,6 +47,6 @@ def parse_budget(text: str) -> Budget:
 
 def add_rules_argument(parser: argparse.ArgumentParser) -> None:
     """``--rules`` for the tools that read a study's scores: ``default`` (the study's own choice) and/or rules of
-    :data:`DECODING_RULES`, parsed with :func:`lib.study.reproduce.parse_rules`."""
+    :data:`DECODING_RULES`, parsed with :func:`lib.study.records.parse_rules`."""
     parser.add_argument("--rules", default="default",
                         help=f"comma-separated: default (the study's choice) and/or {', '.join(DECODING_RULES)}")

@@ -7,7 +7,8 @@ from typing import Sequence
 
 from lib.registry import get_script
 from lib.study.pipeline import load_split
-from lib.study.reproduce import Budget, DecodingRule, ScoredSplit, records_of_seeds, results_folder
+from lib.study.records import Budget, DecodingRule, ScoredSplit, records_of_seeds
+from lib.study.reproduce import results_folder
 from lib.study.studies import Variant
 from lib.test.analysis.failures import (ConditionCounts, FrameConditions, conditions_from_simulation,
                                         count_conditions, simulate_benchmark_sequence)

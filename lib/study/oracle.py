@@ -16,8 +16,8 @@ import numpy as np
 
 from lib.study.failures import benchmark_conditions, folder_condition_counts, tracked_search_factor
 from lib.study.pipeline import load_split
-from lib.study.reproduce import (SPLIT_NAMES, Budget, record_path, records_of_seeds, require_checkpoint,
-                                 results_folder, score_results, study_run)
+from lib.study.records import SPLIT_NAMES, Budget, record_path, records_of_seeds
+from lib.study.reproduce import require_checkpoint, results_folder, score_results, study_run
 from lib.study.studies import Variant
 from lib.test.analysis.failures import ConditionCounts, FrameConditions
 from lib.test.analysis.oracle import ORACLE_MODES, OracleMotionTracker, shown_frames

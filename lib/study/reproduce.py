@@ -12,161 +12,39 @@ sequences rendered with the ``invert`` crossover model (``--holdout_invert``, do
 a larger val benchmark, ``--large_val``) are a model choice too: each run is tracked with each rule on val, test and
 the held-out set, the scores go under ``"rules"``, and a second table marks the rule that the val split picks for
 each variant. Variants shared by several studies (the baseline, the full model) are trained once. Training,
-checkpoints and result files go to ``<out>/<variant>/seed<k>/`` and resume when interrupted.
+checkpoints and result files go to ``<out>/<variant>/seed<k>/`` and resume when interrupted. The records' settings
+and readers are in lib/study/records.py, the tables in lib/study/tables.py.
 """
 from __future__ import annotations
 
-import json
 import logging
 import multiprocessing
 import os
-import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, replace
 from pathlib import Path
-from typing import Any, Literal, Sequence
+from typing import Any, Sequence
 
-import matplotlib
 import numpy as np
+import torch
 
-matplotlib.use("Agg")
-
-import torch  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from lib.registry import REPO_ROOT  # noqa: E402
-from lib.study.pipeline import Run, load_split, track, train  # noqa: E402
-from lib.study.studies import STUDIES, Variant, get_study  # noqa: E402
-from lib.synthetic.target import DEFAULT_CROSSOVER  # noqa: E402
-from lib.test.analysis.plots import save_figure  # noqa: E402
-from lib.test.analysis.report import evaluate_trackers, markdown_table  # noqa: E402
-from lib.test.analysis.results_io import tracker_dir  # noqa: E402
-from lib.test.evaluation.running import WORKER_LOG_FORMAT  # noqa: E402
-from lib.test.parameter import config_label  # noqa: E402
-from lib.utils.errors import ConfigError, DataError  # noqa: E402
-from lib.utils.io import atomic_write_json, atomic_write_text  # noqa: E402
+from lib.study import records as run_records
+from lib.study.pipeline import Run, load_split, track, train
+from lib.study.records import (AUC_DECIMALS, DECODING_RULES, HOLDOUT_RUN_IDS, LARGE_VAL_RUN_ID, LAST_EPOCH_RUN_ID,
+                               SEQUENCE_AUC, SPLIT_NAMES, Budget, DecodingRule, HoldoutSplit, ScoredSplit,
+                               check_record_settings, read_record, record_path, rule_epoch)
+from lib.study.studies import Variant, get_study
+from lib.study.tables import write_tables
+from lib.test.analysis.report import evaluate_trackers
+from lib.test.analysis.results_io import tracker_dir
+from lib.test.evaluation.running import WORKER_LOG_FORMAT
+from lib.test.parameter import config_label
+from lib.utils.errors import ConfigError, DataError
+from lib.utils.io import atomic_write_json
 
 LOGGER = logging.getLogger("lib.study")
-RESULTS_DIR = REPO_ROOT / "docs" / "results"
-METRICS = ("auc", "p", "p_norm", "sa")
-SEQUENCE_AUC = "sequence_auc"  # the key of a split's per-sequence AUCs in a record (see :func:`score_results`)
 AUC_TOLERANCE = 1e-6  # how far result files may score from their record's AUC (points) and still be its runs'
-AUC_DECIMALS = 9  # AUCs and their means are compared rounded to this many decimals: equal sums in another order tie
-HOLDOUT_RUN_ID = 60  # results of the held-out set go to <config>_060/ beside the val passes' <config>_<epoch>/
-LARGE_VAL_RUN_ID = 1000  # the larger val benchmark's pass of epoch e goes to <config>_<1000 + e>/
-LAST_EPOCH_RUN_ID = 74
-HOLDOUT_INVERT_RUN_ID = 82  # the held-out sequences with invert crossovers go to <config>_082/
-# Held-out benchmarks that the chosen checkpoint of a run is tracked on once (``split`` -> results folder run id).
-HOLDOUT_RUN_IDS = {"holdout": HOLDOUT_RUN_ID, "holdout_invert": HOLDOUT_INVERT_RUN_ID}
-HoldoutSplit = Literal["holdout", "holdout_invert"]
-# The splits whose result folders :func:`results_folder` finds, their names and their benchmarks' crossover models.
-ScoredSplit = Literal["test", "holdout", "holdout_invert"]
-SPLIT_NAMES = {"test": "test split", "holdout": "held-out set", "holdout_invert": "held-out set, invert crossovers"}
-SPLIT_CROSSOVER = {"test": DEFAULT_CROSSOVER, "holdout": DEFAULT_CROSSOVER, "holdout_invert": "invert"}
-HOLDOUT_COLUMNS = {"holdout": ("held-out AUC", "held-out ΔAUC"),
-                   "holdout_invert": ("held-out AUC, invert crossovers", "its ΔAUC")}  # study table headers
-
-
-@dataclass(frozen=True)
-class DecodingRule:
-    """A test-time rule, tried on val as a model choice: ``options`` override TEST.* keys of the trackers of
-    ``scripts``; ``epoch`` says which checkpoint it tracks: the one chosen on the val split (``"chosen"``), the last
-    one (``"last"``, OSTrack's ``TEST.EPOCH`` convention) or the one with the best AUC on the val split of a larger
-    val benchmark (``"large_val"``; every evaluated epoch is tracked there). Its val and test results go to
-    ``<config>_<run_id>/``, its held-out results to ``<config>_<run_id + 1>/``."""
-
-    name: str
-    label: str
-    options: tuple[str, ...]
-    scripts: tuple[str, ...]
-    run_id: int
-    epoch: Literal["chosen", "last", "large_val"] = "chosen"
-
-
-DECODING_RULES = {rule.name: rule for rule in (
-    DecodingRule("no_window", "no Hann window", ("TEST.WINDOW=False",), ("ostrack", "cmrtrack"), 70),
-    DecodingRule("window_on_appearance", "window on S_t only, motion correction unwindowed",
-                 ("TEST.WINDOW_ON=appearance",), ("cmrtrack",), 72),
-    DecodingRule("last_epoch", "last checkpoint instead of the val-chosen one, default decoding", (),
-                 ("ostrack", "cmrtrack"), LAST_EPOCH_RUN_ID, epoch="last"),
-    DecodingRule("large_val", "checkpoint chosen on the larger val benchmark (--large_val), default decoding", (),
-                 ("ostrack", "cmrtrack"), 76, epoch="large_val"),
-    DecodingRule("reliability_one", "r_t = 1 in the fusion instead of the reliability MLP's output",
-                 ("TEST.RELIABILITY=one",), ("cmrtrack",), 78),
-)}
-DEFAULT_RULE_LABEL = "Hann window on the decoded map (default)"
-RULE_SPLITS = ("val", "test", "holdout")
-
-
-@dataclass(frozen=True)
-class Budget:
-    """Training budget of every run: ``epochs`` x ``samples_per_epoch``; a checkpoint and a val evaluation every
-    ``eval_every`` epochs (and after the last)."""
-
-    epochs: int = 12
-    samples_per_epoch: int = 2048
-    eval_every: int = 2
-
-    def options(self) -> tuple[str, ...]:
-        return (f"TRAIN.EPOCH={self.epochs}", f"DATA.TRAIN.SAMPLE_PER_EPOCH={self.samples_per_epoch}",
-                f"TRAIN.SAVE_INTERVAL={self.eval_every}", f"TRAIN.VAL_EPOCH_INTERVAL={self.eval_every}")
-
-    def eval_epochs(self) -> list[int]:
-        return sorted(set(range(self.eval_every, self.epochs + 1, self.eval_every)) | {self.epochs})
-
-    @property
-    def suffix(self) -> str:
-        """``""`` for the default budget, else ``"__<epochs>x<samples>v<eval_every>"``: runs and tables of another
-        budget are kept apart from the default study's."""
-        if self == Budget():
-            return ""
-        return f"__{self.epochs}x{self.samples_per_epoch}v{self.eval_every}"
-
-
-def parse_seeds(text: str) -> list[int]:
-    """``"0,1,2"`` -> ``[0, 1, 2]`` (empty items ignored) for a ``--seeds`` option.
-
-    Raises:
-        ConfigError: an item is not an integer, or a seed is given twice (two runs would share one folder).
-    """
-    try:
-        seeds = [int(item) for item in text.split(",") if item.strip()]
-    except ValueError as err:
-        raise ConfigError(f"--seeds: expected comma-separated integers, got {text!r}") from err
-    repeated = sorted({seed for seed in seeds if seeds.count(seed) > 1})
-    if repeated:
-        raise ConfigError(f"--seeds: seed {', '.join(map(str, repeated))} given more than once in {text!r}")
-    return seeds
-
-
-def parse_rules(text: str, allow_default: bool = True) -> list[DecodingRule | None]:
-    """``"default,last_epoch"`` -> ``[None, DECODING_RULES["last_epoch"]]`` for a ``--rules`` option; ``None``
-    stands for ``default``, the study's own checkpoint choice and decoding. Empty items are ignored.
-
-    Raises:
-        ConfigError: an unknown name, or ``default`` where ``allow_default`` is False.
-    """
-    known = (["default"] if allow_default else []) + list(DECODING_RULES)
-    rules: list[DecodingRule | None] = []
-    for name in (item.strip() for item in text.split(",")):
-        if not name:
-            continue
-        if name not in known:
-            raise ConfigError(f"--rules: unknown rule {name!r} (known: {', '.join(known)})")
-        rules.append(None if name == "default" else DECODING_RULES[name])
-    return rules
-
-
-def large_val_curve(record: dict[str, Any]) -> dict[str, float] | None:
-    """``{epoch: AUC}`` of ``record``'s checkpoints on the larger val benchmark (the ``large_val`` rule), or None
-    where the run was not tracked there."""
-    return record.get("rules", {}).get("large_val", {}).get("large_val_auc")
-
-
-def record_path(variant: Variant, seed: int, budget: Budget = Budget()) -> Path:
-    """``docs/results/runs/<variant>__seed<k><budget suffix>.json``, the record of one run."""
-    return RESULTS_DIR / "runs" / f"{variant.name}__seed{seed}{budget.suffix}.json"
 
 
 def score_results(sequences: list, results_dir: Path, name: str) -> dict[str, Any]:
@@ -279,16 +157,6 @@ def _check_root(path: Path, what: str, stored: str | None, root: Path | None) ->
         raise ConfigError(f"{path}: {what} was scored on {stored}, not on {root.name} as given now")
 
 
-def _rule_epoch(record: dict[str, Any], rule: DecodingRule | None, scored: dict[str, Any]) -> int | None:
-    """The checkpoint epoch that ``rule`` (``None``: the default) tracks for ``record``; ``scored`` is the rule's
-    entry in the record. ``None`` for a ``large_val`` rule not yet scored."""
-    if rule is None or rule.epoch == "chosen":
-        return record["chosen_epoch"]
-    if rule.epoch == "last":
-        return record["budget"]["epochs"]
-    return scored.get("epoch")
-
-
 def _results_run_ids(rule: DecodingRule | None, record: dict[str, Any], epoch: int) -> dict[str, int | None]:
     """Results folder (``run_id``) of each split for ``rule`` (``None``: the default) tracking the checkpoint of
     ``epoch``. A rule without options decodes like the default, so it reads the passes that already tracked that
@@ -314,7 +182,7 @@ def results_folder(variant: Variant, record: dict[str, Any], out_root: Path, rul
     """
     split_scores(variant, record, rule, split)
     run = study_run(variant, record["seed"], Budget(**record["budget"]), out_root)
-    run_id = _results_run_ids(rule, record, _rule_epoch(record, rule, _rule_entry(record, rule)))[split]
+    run_id = _results_run_ids(rule, record, rule_epoch(record, rule, _rule_entry(record, rule)))[split]
     return tracker_dir(run.script, config_label(run.config), "synth_ir_test", run.save_dir, run_id).resolve()
 
 
@@ -442,7 +310,7 @@ def score_rule(variant: Variant, seed: int, budget: Budget, rule: DecodingRule, 
         return record
     base = study_run(variant, seed, budget, out_root)
     run = replace(base, cfg_options=base.cfg_options + rule.options)
-    epoch = _rule_epoch(record, rule, scored)
+    epoch = rule_epoch(record, rule, scored)
     if epoch is None:
         if large_val_root is None:
             raise ConfigError(f"decoding rule {rule.name!r} needs a larger val benchmark (--large_val)")
@@ -499,10 +367,9 @@ def job_threads(jobs: int) -> int:
 
 def _start_job(torch_threads: int, results_dir: Path) -> None:
     """Initialise a worker process of :func:`_complete_in_parallel`: its thread count, logging and records folder."""
-    global RESULTS_DIR
     torch.set_num_threads(torch_threads)
     logging.basicConfig(level=logging.INFO, format=WORKER_LOG_FORMAT)
-    RESULTS_DIR = results_dir
+    run_records.RESULTS_DIR = results_dir
 
 
 def _complete_in_parallel(runs: list[tuple[Variant, int]], jobs: int, arguments: dict[str, Any]) -> None:
@@ -511,7 +378,7 @@ def _complete_in_parallel(runs: list[tuple[Variant, int]], jobs: int, arguments:
     those in progress (they resume anyway) and is raised."""
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(jobs, mp_context=context, initializer=_start_job,
-                             initargs=(job_threads(jobs), RESULTS_DIR)) as pool:
+                             initargs=(job_threads(jobs), run_records.RESULTS_DIR)) as pool:
         futures = [pool.submit(complete_run, variant, seed, **arguments) for variant, seed in runs]
         for future in as_completed(futures):
             error = future.exception()
@@ -556,368 +423,3 @@ def run_study(study: str, seeds: list[int], budget: Budget, data_root: Path, out
     else:
         _complete_in_parallel(runs, min(jobs, len(runs)), arguments)
     return write_tables(study, budget)
-
-
-def read_record(path: Path) -> dict[str, Any]:
-    """The run record at ``path``.
-
-    Raises:
-        DataError: the file is not a JSON object with a ``variant`` and a ``budget`` (names the file).
-    """
-    try:
-        record = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise DataError(f"{path}: not a readable run record ({err})") from err
-    if not isinstance(record, dict) or not {"variant", "budget"} <= set(record):
-        raise DataError(f"{path}: not a run record (a JSON object with 'variant' and 'budget')")
-    return record
-
-
-def _same_settings(record: dict[str, Any], variant: Variant, budget: Budget) -> bool:
-    """Whether ``record`` was made by ``variant``'s current definition (script, config, options) with ``budget``."""
-    made_by = record["variant"]
-    return (made_by.get("script") == variant.script and made_by.get("config") == variant.config
-            and tuple(made_by.get("cfg_options", ())) == variant.cfg_options and record["budget"] == asdict(budget))
-
-
-def check_record_settings(path: Path, record: dict[str, Any], variant: Variant, budget: Budget) -> None:
-    """ConfigError naming ``path`` unless its ``record`` was made with ``variant``'s and ``budget``'s settings: a
-    study must not skip a run because a record of other settings has its name."""
-    if not _same_settings(record, variant, budget):
-        raise ConfigError(f"{path}: made with other settings than variant {variant.name!r} has now "
-                          f"({record['variant'].get('cfg_options')} at {record['budget']}); move it away to train "
-                          "the run again")
-
-
-def load_records(variant: Variant, budget: Budget = Budget()) -> list[dict[str, Any]]:
-    """The finished runs of ``variant`` with ``budget`` whose settings equal its current definition, by seed.
-
-    Raises:
-        DataError: a record of the variant is unreadable (see :func:`read_record`).
-    """
-    records = []
-    for path in sorted((RESULTS_DIR / "runs").glob(f"{variant.name}__seed*.json")):
-        record = read_record(path)
-        if _same_settings(record, variant, budget):
-            records.append(record)
-    return sorted(records, key=lambda r: r["seed"])
-
-
-def records_of_seeds(variant: Variant, budget: Budget, seeds: Sequence[int] = ()) -> dict[int, dict[str, Any]]:
-    """``{seed: record}`` of ``seeds`` (every recorded seed when none is given), in seed order.
-
-    Raises:
-        ConfigError: a requested seed has no record with ``budget``, or ``variant`` has none at all.
-    """
-    records = {record["seed"]: record for record in load_records(variant, budget)}
-    if not records:
-        raise ConfigError(f"{variant.name}: no record with this budget")
-    missing = sorted(set(seeds) - set(records))
-    if missing:
-        raise ConfigError(f"{variant.name}: no record with this budget for seed {', '.join(map(str, missing))}")
-    return {seed: records[seed] for seed in sorted(set(seeds) if seeds else set(records))}
-
-
-def _mean_std(values: list[float]) -> str:
-    if not values:
-        return "-"
-    if len(values) == 1:
-        return f"{values[0]:.1f}"
-    return f"{statistics.mean(values):.1f} ± {statistics.stdev(values):.1f}"
-
-
-def seed_count(count: int) -> str:
-    """``"1 seed"``, ``"3 seeds"``: how many seeds a mean is over, as the tables write it."""
-    return f"{count} seed{'' if count == 1 else 's'}"
-
-
-@dataclass(frozen=True)
-class PairedGap:
-    """Mean over ``seeds`` of (AUC of one row - AUC of another) in AUC points, both scored on one split with one
-    rule; ``mean`` is None without a common seed."""
-
-    seeds: tuple[int, ...]
-    mean: float | None
-
-    def above(self, threshold: float) -> bool:
-        """Strictly above ``threshold`` (compared to :data:`AUC_DECIMALS` decimals), on at least one seed."""
-        return self.mean is not None and points_side(self.mean, threshold) > 0
-
-    def at_least(self, threshold: float, min_seeds: int) -> bool:
-        """At or above ``threshold`` (compared to :data:`AUC_DECIMALS` decimals), as a mean over at least
-        ``min_seeds`` seeds."""
-        return self.mean is not None and len(self.seeds) >= min_seeds and points_side(self.mean, threshold) >= 0
-
-    def __str__(self) -> str:
-        return self.text()
-
-    def text(self, threshold: float | None = None) -> str:
-        """``"+1.2 (3 seeds)"``, the mean as :func:`signed_points` writes it against ``threshold``."""
-        if self.mean is None:
-            return "- (no common seed)"
-        return f"{signed_points(self.mean, threshold)} ({seed_count(len(self.seeds))})"
-
-
-def points_side(value: float, threshold: float) -> int:
-    """-1, 0 or 1: ``value`` below, on or above ``threshold`` (AUC points), compared to :data:`AUC_DECIMALS`
-    decimals so that float rounding does not decide."""
-    difference = round(value - threshold, AUC_DECIMALS)
-    return (difference > 0) - (difference < 0)
-
-
-def signed_points(value: float, threshold: float | None = None) -> str:
-    """``value`` (AUC points) as ``"+1.2"``; with as many more decimals (up to :data:`AUC_DECIMALS`) as keep a
-    value off ``threshold`` that one decimal would round onto it and so hide which side of it the value lies
-    (4.996 against a margin of 5 reads ``"+4.996"``); a value equal to it to that precision reads as it."""
-    if threshold is None:
-        return f"{value:+.1f}"
-    if points_side(value, threshold) == 0:
-        return f"{threshold:+.1f}"
-    digits = 1
-    while digits < AUC_DECIMALS and round(value, digits) == threshold:
-        digits += 1
-    return f"{value:+.{digits}f}"
-
-
-def paired_gap(row: dict[int, float], reference: dict[int, float]) -> PairedGap:
-    """Mean of ``row[seed] - reference[seed]`` over the seeds that both have (``{seed: AUC}``)."""
-    seeds = tuple(sorted(set(row) & set(reference)))
-    return PairedGap(seeds, statistics.mean(row[s] - reference[s] for s in seeds) if seeds else None)
-
-
-def _delta(records: list[dict[str, Any]], ref_records: list[dict[str, Any]], split: str, is_reference: bool) -> str:
-    """:func:`paired_gap` of ``records`` over ``ref_records`` on ``split`` (``test`` or a held-out one), formatted: a
-    one-seed row is compared with the reference's run of the same seed."""
-    gap = paired_gap({r["seed"]: r[split]["auc"] for r in records if split in r},
-                     {r["seed"]: r[split]["auc"] for r in ref_records if split in r})
-    if is_reference or gap.mean is None:
-        return "-"
-    return f"{gap.mean:+.1f}"
-
-
-def reference_variant(study: str) -> Variant:
-    """The row the ΔAUC columns compare with: the baseline where the study has one (its first row), else the full
-    model (its last row)."""
-    variants = get_study(study)
-    return variants[0] if variants[0].script == "ostrack" else variants[-1]
-
-
-def study_table(study: str, budget: Budget = Budget()) -> str:
-    """Markdown table: per variant the test scores (mean ± std over seeds), ΔAUC to the reference row (same
-    seeds), the held-out AUC and its ΔAUC (and the same on ``holdout_invert`` where a run of the study has it),
-    the seeds, the chosen epochs and the paper's numbers."""
-    reference = reference_variant(study)
-    ref_records = load_records(reference, budget)
-    by_variant = [(variant, load_records(variant, budget)) for variant in get_study(study)]
-    held_out = [split for split in HOLDOUT_RUN_IDS
-                if split == "holdout" or any(split in r for _, records in by_variant for r in records)]
-    rows = []
-    for variant, records in by_variant:
-        cells = [variant.label]
-        for key in METRICS:
-            cells.append(_mean_std([r["test"][key] for r in records]))
-        cells.append(_delta(records, ref_records, "test", variant is reference))
-        for split in held_out:
-            cells.append(_mean_std([r[split]["auc"] for r in records if split in r]))
-            cells.append(_delta(records, ref_records, split, variant is reference))
-        cells.append(",".join(str(r["seed"]) for r in records) or "-")
-        cells.append(",".join(str(r["chosen_epoch"]) for r in records) or "-")
-        cells.append(" / ".join(f"{v:.1f}" for v in variant.paper) if variant.paper else "-")
-        rows.append(cells)
-    header = ["variant", "AUC", "P", "P_norm", "SA", f"ΔAUC vs {reference.label} (same seeds)",
-              *[name for split in held_out for name in HOLDOUT_COLUMNS[split]], "seeds", "epochs",
-              "paper AUC / P / P_norm / SA"]
-    return markdown_table(header, rows)
-
-
-def _per_seed(values: dict[int, float]) -> str:
-    """``"66.4, 65.8, 58.3; 63.5"``: the values in seed order, then their mean when there are several."""
-    if not values:
-        return "-"
-    listed = ", ".join(f"{values[seed]:.1f}" for seed in sorted(values))
-    return listed if len(values) == 1 else f"{listed}; {statistics.mean(values.values()):.1f}"
-
-
-def rule_aucs(record: dict[str, Any], rule: str | None) -> dict[str, float]:
-    """AUC per split (``val``, ``test``, ``holdout``; ``holdout_invert`` for the default rule) of ``record`` decoded
-    with the rule named ``rule``; ``None`` is the default rule, whose val AUC is the study's own val pass of the
-    chosen epoch."""
-    if rule is None:
-        aucs = {"val": record["val_auc"][str(record["chosen_epoch"])], "test": record["test"]["auc"]}
-        aucs.update({split: record[split]["auc"] for split in HOLDOUT_RUN_IDS if split in record})
-        return aucs
-    scored = record.get("rules", {}).get(rule, {})
-    return {split: scored[split]["auc"] for split in RULE_SPLITS if split in scored}
-
-
-def aucs_by_split(records: list[dict[str, Any]], rule: str | None) -> dict[str, dict[int, float]]:
-    """``{split: {seed: AUC}}`` of ``records`` decoded with ``rule`` (see :func:`rule_aucs`); every split of
-    :data:`RULE_SPLITS` is a key, ``holdout_invert`` only where a record has it."""
-    table: dict[str, dict[int, float]] = {split: {} for split in RULE_SPLITS}
-    for record in records:
-        for split, auc in rule_aucs(record, rule).items():
-            table.setdefault(split, {})[record["seed"]] = auc
-    return table
-
-
-def rules_table(study: str, budget: Budget = Budget()) -> str | None:
-    """Markdown table of the decoding rules scored for the runs of ``study`` (None when no run has any): per
-    variant and rule the checkpoint epoch and the val, test and held-out AUC of each seed and their mean, and
-    which rule the val split chooses (the highest mean val AUC among the rules that track the chosen checkpoint
-    and are scored for all of the variant's seeds; a tie keeps the default)."""
-    rows = []
-    for variant in get_study(study):
-        records = load_records(variant, budget)
-        names: list[str | None] = [None] + [name for name, rule in DECODING_RULES.items()
-                                            if variant.script in rule.scripts
-                                            and any(name in r.get("rules", {}) for r in records)]
-        if len(names) == 1:
-            continue
-        by_split = {name: aucs_by_split(records, name) for name in names}
-        seeds = {r["seed"] for r in records}
-        complete = [name for name in names if set(by_split[name]["val"]) == seeds
-                    and (name is None or DECODING_RULES[name].epoch == "chosen")]
-        chosen = max(complete, key=lambda name: statistics.mean(by_split[name]["val"].values()))
-        for name in names:
-            rule = None if name is None else DECODING_RULES[name]
-            epochs = [_rule_epoch(r, rule, r.get("rules", {}).get(name, {})) for r in records]
-            cells = [_per_seed(by_split[name][split]) for split in RULE_SPLITS]
-            rows.append([variant.label, DEFAULT_RULE_LABEL if rule is None else rule.label,
-                         ",".join("-" if e is None else str(e) for e in epochs), *cells,
-                         "yes" if name == chosen else ""])
-    if not rows:
-        return None
-    header = ["variant", "decoding", "epochs", "val AUC (per seed; mean)", "test AUC (per seed; mean)",
-              "held-out AUC (per seed; mean)", "chosen on val"]
-    return markdown_table(header, rows)
-
-
-def _plot_curves(ax, curves: list[tuple[str, dict[str, float]]], colors: dict[str, str]) -> None:
-    """One line per ``(label, {epoch: AUC})``, in the colour ``colors[label]``."""
-    for label, curve in curves:
-        epochs = sorted(int(e) for e in curve)
-        ax.plot(epochs, [curve[str(e)] for e in epochs], marker="o", label=label, color=colors[label])
-    ax.set_xlabel("epoch")
-    ax.set_ylabel("val AUC (%)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-
-
-def val_curve_figure(study: str, budget: Budget = Budget()) -> Figure:
-    """Val AUC over training epochs of every run of ``study``; beside it, where runs were scored with the
-    ``large_val`` rule, their curves on the larger val benchmark. A run has the same colour in both panels."""
-    runs = [(f"{variant.label}, seed {record['seed']}", record)
-            for variant in get_study(study) for record in load_records(variant, budget)]
-    colors = {label: f"C{index % 10}" for index, (label, _) in enumerate(runs)}
-    large = [(label, record["rules"]["large_val"]) for label, record in runs if large_val_curve(record) is not None]
-    fig = Figure(figsize=(14, 4.5) if large else (7, 4.5))
-    axes = fig.subplots(1, 2 if large else 1, squeeze=False)[0]
-    _plot_curves(axes[0], [(label, record["val_auc"]) for label, record in runs], colors)
-    axes[0].set_title(f"study {study}: val AUC during training")
-    if large:
-        sizes = ", ".join(sorted({f"{e['large_val']['root']} ({e['large_val']['sequences']} sequences)"
-                                  for _, e in large}))
-        _plot_curves(axes[1], [(label, entry["large_val_auc"]) for label, entry in large], colors)
-        axes[1].set_title(f"the same checkpoints on {sizes}", fontsize=9)
-    return fig
-
-
-def _described_sets(records: list[dict[str, Any]], split: str) -> str:
-    """``"`root` (n sequences), ..."`` of the benchmarks that ``records`` scored ``split`` on ("" if none)."""
-    sets = sorted({(r[split]["root"], r[split]["sequences"]) for r in records if split in r})
-    return ", ".join(f"`{root}` ({count} sequences)" for root, count in sets)
-
-
-def _holdout_note(records: list[dict[str, Any]]) -> str:
-    described, inverted = _described_sets(records, "holdout"), _described_sets(records, "holdout_invert")
-    notes = [] if described or inverted else ["No run was scored on a held-out set (`--holdout`)."]
-    if described:
-        notes.append(f"Held-out: the chosen checkpoint tracked once on the test split of {described}; nothing "
-                     "chosen on it.")
-    if inverted:
-        notes.append(f"Invert crossovers: the chosen checkpoint tracked once on {inverted}, the held-out sequences "
-                     "with every crossover inverted (`make_synthetic.py --crossover invert`, docs/synthetic.md).")
-    return " ".join(notes)
-
-
-def write_tables(study: str, budget: Budget = Budget()) -> Path:
-    """Write ``docs/results/<study><suffix>.md`` and ``..._val_auc.png`` from the run records of ``budget``."""
-    records = [r for v in get_study(study) for r in load_records(v, budget)]
-    name = f"{study}{budget.suffix}"
-    budgets = sorted({tuple(sorted(r["budget"].items())) for r in records})
-    wall = sum(r["wall_time_s"]["train"] + r["wall_time_s"]["evaluate"] + r.get("holdout", {}).get("wall_time_s", 0.0)
-               for r in records)
-    command = f"python tracking/reproduce.py --study {study}" + (
-        "" if not budget.suffix else f" --epochs {budget.epochs} --samples_per_epoch {budget.samples_per_epoch} "
-                                     f"--eval_every {budget.eval_every}")
-    table = study_table(study, budget)
-    runs_line = (f"Budgets: {[dict(b) for b in budgets]}; {len(records)} runs, {wall / 60:.0f} min of wall time "
-                 "(training and evaluation) on the machine that ran them.")
-    lines = [f"# Study `{study}` (generated by `{command}`)", "",
-             "Synthetic benchmark `data/synth_ir` (seed 0, train 40 / val 8 / test 20 sequences of 150 frames); "
-             "epoch chosen by val AUC, test split scored once. Scores in percent, mean ± std over seeds. "
-             f"{_holdout_note(records)}", "",
-             table, "", runs_line, "",
-             f"![val AUC]({name}_val_auc.png)", ""]
-    rules = rules_table(study, budget)
-    if rules is not None:
-        lines += ["## Decoding rules", "",
-                  "Each run's chosen checkpoint (the last one for `last_epoch`, the best one on the larger val "
-                  "benchmark for `large_val`) tracked once with each test-time rule (`--rules`); the val column "
-                  "is the val split of `data/synth_ir` for every rule. Per variant, the rule with the highest "
-                  "mean val AUC over its seeds is marked as chosen on val (a tie keeps the default; another "
-                  "checkpoint's val AUC is never above the chosen one's, so `last_epoch` and `large_val` are "
-                  "references, not candidates).", "", rules, ""]
-    path = RESULTS_DIR / f"{name}.md"
-    atomic_write_text(path, "\n".join(lines))
-    save_figure(val_curve_figure(study, budget), RESULTS_DIR / f"{name}_val_auc.png")
-    sync_table_copy(RESULTS_DIR.parent / "results.md", name, [table, "", runs_line])
-    return path
-
-
-def sync_table_copy(doc: Path, name: str, block: list[str]) -> None:
-    """Replace the copy of the study table ``name`` in ``doc`` (docs/results.md) with ``block`` (the table, a blank
-    line and its ``Budgets:`` line): the lines from the first table row after the line ``Generated in
-    `docs/results/<name>.md` ...`` to the next ``Budgets:`` line. A doc without such a line is left as it is.
-
-    Raises:
-        DataError: between the two lines stands something other than a table (names the doc and the line).
-    """
-    if not doc.is_file():
-        return
-    lines = doc.read_text().split("\n")
-    marker = f"Generated in `docs/results/{name}.md`"
-    start = next((i for i, line in enumerate(lines) if line.startswith(marker)), None)
-    if start is None:
-        return
-    first = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("|")), None)
-    last = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("Budgets:")), None)
-    if first is None or last is None or last < first:
-        raise DataError(f"{doc}:{start + 1}: no table and Budgets line after the line naming {name}.md")
-    stray = next((i for i in range(first, last) if lines[i].strip() and not lines[i].startswith("|")), None)
-    if stray is not None:
-        raise DataError(f"{doc}:{stray + 1}: text inside the copy of the table of {name}.md")
-    updated = lines[:first] + "\n".join(block).split("\n") + lines[last + 1:]
-    if updated != lines:
-        atomic_write_text(doc, "\n".join(updated))
-
-
-def seed_agreement(seed: int, budget: Budget = Budget()) -> str:
-    """Markdown: for every variant of every study whose run of ``seed`` was scored on both the test split and the
-    held-out set, the two AUCs; then their Pearson correlation over those runs and the held-out band of the
-    variants other than OSTrack (at any search factor; mean ± std, range). Tells whether one seed's ranking on
-    the test split carries over to fresh sequences."""
-    variants = {v.name: v for study in STUDIES.values() for v in study}
-    runs = [(variant, record) for variant in variants.values() for record in load_records(variant, budget)
-            if record["seed"] == seed and "holdout" in record]
-    if len(runs) < 3:
-        raise ConfigError(f"seed {seed}: {len(runs)} runs scored on the held-out set, at least 3 needed "
-                          "(run a study with --holdout)")
-    test = [r["test"]["auc"] for _, r in runs]
-    held_out = [r["holdout"]["auc"] for _, r in runs]
-    table = markdown_table(["variant", "test AUC", "held-out AUC"],
-                           [[v.label, f"{t:.1f}", f"{h:.1f}"] for (v, _), t, h in zip(runs, test, held_out)])
-    band = [h for (v, _), h in zip(runs, held_out) if v.script != "ostrack"]
-    return "\n".join([table, "", f"{len(runs)} runs of seed {seed}: Pearson r(test AUC, held-out AUC) = "
-                       f"{statistics.correlation(test, held_out):.2f}; held-out AUC of the {len(band)} runs other "
-                       f"than OSTrack: {_mean_std(band)} (range {min(band):.1f} to {max(band):.1f})."])

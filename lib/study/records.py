@@ -1,0 +1,228 @@
+"""The study's settings and its run records: the training :class:`Budget`, the test-time
+:class:`DecodingRule` s, the splits a run is scored on, and reading the committed records
+``docs/results/runs/<variant>__seed<k><budget suffix>.json`` that lib/study/reproduce.py writes and
+lib/study/tables.py, bar.py and bootstrap.py read.
+
+:data:`RESULTS_DIR` is read when a record path is made, so that tests (and the worker processes of a parallel study)
+can point it elsewhere.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Literal, Sequence
+
+from lib.registry import REPO_ROOT
+from lib.study.studies import Variant
+from lib.synthetic.target import DEFAULT_CROSSOVER
+from lib.utils.errors import ConfigError, DataError
+
+RESULTS_DIR = REPO_ROOT / "docs" / "results"
+SEQUENCE_AUC = "sequence_auc"  # the key of a split's per-sequence AUCs in a record (lib.study.reproduce.score_results)
+AUC_DECIMALS = 9  # AUCs and their means are compared rounded to this many decimals: equal sums in another order tie
+HOLDOUT_RUN_ID = 60  # results of the held-out set go to <config>_060/ beside the val passes' <config>_<epoch>/
+LARGE_VAL_RUN_ID = 1000  # the larger val benchmark's pass of epoch e goes to <config>_<1000 + e>/
+LAST_EPOCH_RUN_ID = 74
+HOLDOUT_INVERT_RUN_ID = 82  # the held-out sequences with invert crossovers go to <config>_082/
+# Held-out benchmarks that the chosen checkpoint of a run is tracked on once (``split`` -> results folder run id).
+HOLDOUT_RUN_IDS = {"holdout": HOLDOUT_RUN_ID, "holdout_invert": HOLDOUT_INVERT_RUN_ID}
+HoldoutSplit = Literal["holdout", "holdout_invert"]
+# The splits whose result folders lib.study.reproduce.results_folder finds, their names, their benchmarks' crossovers.
+ScoredSplit = Literal["test", "holdout", "holdout_invert"]
+SPLIT_NAMES = {"test": "test split", "holdout": "held-out set", "holdout_invert": "held-out set, invert crossovers"}
+SPLIT_CROSSOVER = {"test": DEFAULT_CROSSOVER, "holdout": DEFAULT_CROSSOVER, "holdout_invert": "invert"}
+
+
+@dataclass(frozen=True)
+class DecodingRule:
+    """A test-time rule, tried on val as a model choice: ``options`` override TEST.* keys of the trackers of
+    ``scripts``; ``epoch`` says which checkpoint it tracks: the one chosen on the val split (``"chosen"``), the last
+    one (``"last"``, OSTrack's ``TEST.EPOCH`` convention) or the one with the best AUC on the val split of a larger
+    val benchmark (``"large_val"``; every evaluated epoch is tracked there). Its val and test results go to
+    ``<config>_<run_id>/``, its held-out results to ``<config>_<run_id + 1>/``."""
+
+    name: str
+    label: str
+    options: tuple[str, ...]
+    scripts: tuple[str, ...]
+    run_id: int
+    epoch: Literal["chosen", "last", "large_val"] = "chosen"
+
+
+DECODING_RULES = {rule.name: rule for rule in (
+    DecodingRule("no_window", "no Hann window", ("TEST.WINDOW=False",), ("ostrack", "cmrtrack"), 70),
+    DecodingRule("window_on_appearance", "window on S_t only, motion correction unwindowed",
+                 ("TEST.WINDOW_ON=appearance",), ("cmrtrack",), 72),
+    DecodingRule("last_epoch", "last checkpoint instead of the val-chosen one, default decoding", (),
+                 ("ostrack", "cmrtrack"), LAST_EPOCH_RUN_ID, epoch="last"),
+    DecodingRule("large_val", "checkpoint chosen on the larger val benchmark (--large_val), default decoding", (),
+                 ("ostrack", "cmrtrack"), 76, epoch="large_val"),
+    DecodingRule("reliability_one", "r_t = 1 in the fusion instead of the reliability MLP's output",
+                 ("TEST.RELIABILITY=one",), ("cmrtrack",), 78),
+)}
+
+DEFAULT_RULE_LABEL = "Hann window on the decoded map (default)"
+RULE_SPLITS = ("val", "test", "holdout")
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Training budget of every run: ``epochs`` x ``samples_per_epoch``; a checkpoint and a val evaluation every
+    ``eval_every`` epochs (and after the last)."""
+
+    epochs: int = 12
+    samples_per_epoch: int = 2048
+    eval_every: int = 2
+
+    def options(self) -> tuple[str, ...]:
+        return (f"TRAIN.EPOCH={self.epochs}", f"DATA.TRAIN.SAMPLE_PER_EPOCH={self.samples_per_epoch}",
+                f"TRAIN.SAVE_INTERVAL={self.eval_every}", f"TRAIN.VAL_EPOCH_INTERVAL={self.eval_every}")
+
+    def eval_epochs(self) -> list[int]:
+        return sorted(set(range(self.eval_every, self.epochs + 1, self.eval_every)) | {self.epochs})
+
+    @property
+    def suffix(self) -> str:
+        """``""`` for the default budget, else ``"__<epochs>x<samples>v<eval_every>"``: runs and tables of another
+        budget are kept apart from the default study's."""
+        if self == Budget():
+            return ""
+        return f"__{self.epochs}x{self.samples_per_epoch}v{self.eval_every}"
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0,1,2"`` -> ``[0, 1, 2]`` (empty items ignored) for a ``--seeds`` option.
+
+    Raises:
+        ConfigError: an item is not an integer, or a seed is given twice (two runs would share one folder).
+    """
+    try:
+        seeds = [int(item) for item in text.split(",") if item.strip()]
+    except ValueError as err:
+        raise ConfigError(f"--seeds: expected comma-separated integers, got {text!r}") from err
+    repeated = sorted({seed for seed in seeds if seeds.count(seed) > 1})
+    if repeated:
+        raise ConfigError(f"--seeds: seed {', '.join(map(str, repeated))} given more than once in {text!r}")
+    return seeds
+
+
+def parse_rules(text: str, allow_default: bool = True) -> list[DecodingRule | None]:
+    """``"default,last_epoch"`` -> ``[None, DECODING_RULES["last_epoch"]]`` for a ``--rules`` option; ``None``
+    stands for ``default``, the study's own checkpoint choice and decoding. Empty items are ignored.
+
+    Raises:
+        ConfigError: an unknown name, or ``default`` where ``allow_default`` is False.
+    """
+    known = (["default"] if allow_default else []) + list(DECODING_RULES)
+    rules: list[DecodingRule | None] = []
+    for name in (item.strip() for item in text.split(",")):
+        if not name:
+            continue
+        if name not in known:
+            raise ConfigError(f"--rules: unknown rule {name!r} (known: {', '.join(known)})")
+        rules.append(None if name == "default" else DECODING_RULES[name])
+    return rules
+
+
+def large_val_curve(record: dict[str, Any]) -> dict[str, float] | None:
+    """``{epoch: AUC}`` of ``record``'s checkpoints on the larger val benchmark (the ``large_val`` rule), or None
+    where the run was not tracked there."""
+    return record.get("rules", {}).get("large_val", {}).get("large_val_auc")
+
+
+def record_path(variant: Variant, seed: int, budget: Budget = Budget()) -> Path:
+    """``docs/results/runs/<variant>__seed<k><budget suffix>.json``, the record of one run."""
+    return RESULTS_DIR / "runs" / f"{variant.name}__seed{seed}{budget.suffix}.json"
+
+
+def rule_epoch(record: dict[str, Any], rule: DecodingRule | None, scored: dict[str, Any]) -> int | None:
+    """The checkpoint epoch that ``rule`` (``None``: the default) tracks for ``record``; ``scored`` is the rule's
+    entry in the record. ``None`` for a ``large_val`` rule not yet scored."""
+    if rule is None or rule.epoch == "chosen":
+        return record["chosen_epoch"]
+    if rule.epoch == "last":
+        return record["budget"]["epochs"]
+    return scored.get("epoch")
+
+
+def read_record(path: Path) -> dict[str, Any]:
+    """The run record at ``path``.
+
+    Raises:
+        DataError: the file is not a JSON object with a ``variant`` and a ``budget`` (names the file).
+    """
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise DataError(f"{path}: not a readable run record ({err})") from err
+    if not isinstance(record, dict) or not {"variant", "budget"} <= set(record):
+        raise DataError(f"{path}: not a run record (a JSON object with 'variant' and 'budget')")
+    return record
+
+
+def _same_settings(record: dict[str, Any], variant: Variant, budget: Budget) -> bool:
+    """Whether ``record`` was made by ``variant``'s current definition (script, config, options) with ``budget``."""
+    made_by = record["variant"]
+    return (made_by.get("script") == variant.script and made_by.get("config") == variant.config
+            and tuple(made_by.get("cfg_options", ())) == variant.cfg_options and record["budget"] == asdict(budget))
+
+
+def check_record_settings(path: Path, record: dict[str, Any], variant: Variant, budget: Budget) -> None:
+    """ConfigError naming ``path`` unless its ``record`` was made with ``variant``'s and ``budget``'s settings: a
+    study must not skip a run because a record of other settings has its name."""
+    if not _same_settings(record, variant, budget):
+        raise ConfigError(f"{path}: made with other settings than variant {variant.name!r} has now "
+                          f"({record['variant'].get('cfg_options')} at {record['budget']}); move it away to train "
+                          "the run again")
+
+
+def load_records(variant: Variant, budget: Budget = Budget()) -> list[dict[str, Any]]:
+    """The finished runs of ``variant`` with ``budget`` whose settings equal its current definition, by seed.
+
+    Raises:
+        DataError: a record of the variant is unreadable (see :func:`read_record`).
+    """
+    records = []
+    for path in sorted((RESULTS_DIR / "runs").glob(f"{variant.name}__seed*.json")):
+        record = read_record(path)
+        if _same_settings(record, variant, budget):
+            records.append(record)
+    return sorted(records, key=lambda r: r["seed"])
+
+
+def records_of_seeds(variant: Variant, budget: Budget, seeds: Sequence[int] = ()) -> dict[int, dict[str, Any]]:
+    """``{seed: record}`` of ``seeds`` (every recorded seed when none is given), in seed order.
+
+    Raises:
+        ConfigError: a requested seed has no record with ``budget``, or ``variant`` has none at all.
+    """
+    records = {record["seed"]: record for record in load_records(variant, budget)}
+    if not records:
+        raise ConfigError(f"{variant.name}: no record with this budget")
+    missing = sorted(set(seeds) - set(records))
+    if missing:
+        raise ConfigError(f"{variant.name}: no record with this budget for seed {', '.join(map(str, missing))}")
+    return {seed: records[seed] for seed in sorted(set(seeds) if seeds else set(records))}
+
+
+def rule_aucs(record: dict[str, Any], rule: str | None) -> dict[str, float]:
+    """AUC per split (``val``, ``test``, ``holdout``; ``holdout_invert`` for the default rule) of ``record`` decoded
+    with the rule named ``rule``; ``None`` is the default rule, whose val AUC is the study's own val pass of the
+    chosen epoch."""
+    if rule is None:
+        aucs = {"val": record["val_auc"][str(record["chosen_epoch"])], "test": record["test"]["auc"]}
+        aucs.update({split: record[split]["auc"] for split in HOLDOUT_RUN_IDS if split in record})
+        return aucs
+    scored = record.get("rules", {}).get(rule, {})
+    return {split: scored[split]["auc"] for split in RULE_SPLITS if split in scored}
+
+
+def aucs_by_split(records: list[dict[str, Any]], rule: str | None) -> dict[str, dict[int, float]]:
+    """``{split: {seed: AUC}}`` of ``records`` decoded with ``rule`` (see :func:`rule_aucs`); every split of
+    :data:`RULE_SPLITS` is a key, ``holdout_invert`` only where a record has it."""
+    table: dict[str, dict[int, float]] = {split: {} for split in RULE_SPLITS}
+    for record in records:
+        for split, auc in rule_aucs(record, rule).items():
+            table.setdefault(split, {})[record["seed"]] = auc
+    return table
