@@ -16,8 +16,8 @@ from lib.study import records, reproduce, studies, tables
 from lib.study.pipeline import RUN_DATA_FILE, Run, ensure_benchmark, train
 from lib.study.records import DECODING_RULES, Budget, load_records, parse_seeds, record_path
 from lib.study.reproduce import complete_run, execute_run, run_study, score_holdout, score_rule
-from lib.study.tables import rules_table, seed_agreement, study_table, val_curve_figure
 from lib.study.studies import STUDIES, get_study
+from lib.study.tables import rules_table, seed_agreement, study_table, val_curve_figure
 from lib.synthetic import FrameRange, generate_dataset
 from lib.utils.errors import ConfigError, DataError
 

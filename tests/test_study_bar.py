@@ -14,8 +14,8 @@ from lib.study import records as run_records
 from lib.study.bar import BarCheck, Plateau, bar_table, budget_table, check_bar, paired_gap, plateau_gain
 from lib.study.cli import parse_budget
 from lib.study.records import DECODING_RULES, Budget, parse_rules, record_path
-from lib.study.tables import PairedGap, signed_points
 from lib.study.studies import BAR_ROWS, Variant
+from lib.study.tables import PairedGap, signed_points
 from lib.utils.errors import ConfigError
 
 FLAT = {"2": 40.0, "4": 60.0, "6": 64.0, "8": 65.0, "10": 64.5, "12": 64.8}  # last third (10, 12) <= 65.0

@@ -26,12 +26,12 @@ from pathlib import Path
 import _init_paths  # noqa: F401
 
 from lib.registry import REPO_ROOT
-from lib.study.pipeline import BENCHMARK_FRAMES, BENCHMARK_SPLITS, ensure_benchmark
 from lib.study.cli import add_budget_arguments, budget_from_args
+from lib.study.pipeline import BENCHMARK_FRAMES, BENCHMARK_SPLITS, ensure_benchmark
 from lib.study.records import DECODING_RULES, SPLIT_CROSSOVER, parse_rules, parse_seeds
 from lib.study.reproduce import check_study_options, run_study
-from lib.study.tables import write_tables
 from lib.study.studies import STUDIES
+from lib.study.tables import write_tables
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
 

@@ -23,8 +23,8 @@ from lib.study.bootstrap import bootstrap_table, oracle_table, parse_attribute
 from lib.study.cli import add_budget_arguments, add_rules_argument, budget_from_args
 from lib.study.pipeline import check_crossover_model
 from lib.study.records import SPLIT_CROSSOVER, parse_rules, parse_seeds
-from lib.study.tables import reference_variant
 from lib.study.studies import STUDIES, get_study
+from lib.study.tables import reference_variant
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
 

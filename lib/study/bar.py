@@ -25,8 +25,8 @@ from typing import Any, Sequence
 
 from lib.study.records import (DEFAULT_RULE_LABEL, Budget, DecodingRule, aucs_by_split, large_val_curve, load_records,
                                record_path, rule_aucs)
-from lib.study.tables import PairedGap, paired_gap, points_side, seed_count, signed_points
 from lib.study.studies import BAR_ROWS, Variant
+from lib.study.tables import PairedGap, paired_gap, points_side, seed_count, signed_points
 from lib.test.analysis.report import markdown_table
 from lib.utils.errors import ConfigError
 
