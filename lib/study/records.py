@@ -1,5 +1,5 @@
-"""The study's settings and its run records: the training :class:`Budget`, the test-time
-:class:`DecodingRule` s, the splits a run is scored on, and reading the committed records
+"""The study's settings and its run records: the training :class:`Budget`, the test-time decoding rules
+(:class:`DecodingRule`), the splits a run is scored on, and reading the committed records
 ``docs/results/runs/<variant>__seed<k><budget suffix>.json`` that lib/study/reproduce.py writes and
 lib/study/tables.py, bar.py and bootstrap.py read.
 
