@@ -9,20 +9,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-
-from matplotlib.figure import Figure  # noqa: E402
-
-from lib.study import records as run_records  # noqa: E402
-from lib.study.records import (AUC_DECIMALS, DECODING_RULES, DEFAULT_RULE_LABEL, HOLDOUT_RUN_IDS,  # noqa: E402
-                               RULE_SPLITS, Budget, aucs_by_split, large_val_curve, load_records, rule_epoch)
-from lib.study.studies import STUDIES, Variant, get_study  # noqa: E402
-from lib.test.analysis.plots import save_figure  # noqa: E402
-from lib.test.analysis.report import markdown_table  # noqa: E402
-from lib.utils.errors import ConfigError, DataError  # noqa: E402
-from lib.utils.io import atomic_write_text  # noqa: E402
+from lib.study import records as run_records
+from lib.study.records import (AUC_DECIMALS, DECODING_RULES, DEFAULT_RULE_LABEL, HOLDOUT_RUN_IDS, RULE_SPLITS, Budget,
+                               aucs_by_split, large_val_curve, load_records, rule_epoch)
+from lib.study.studies import STUDIES, Variant, get_study
+from lib.test.analysis.plots import save_figure
+from lib.test.analysis.report import markdown_table
+from lib.utils.errors import ConfigError, DataError
+from lib.utils.io import atomic_write_text
 
 METRICS = ("auc", "p", "p_norm", "sa")
 HOLDOUT_COLUMNS = {"holdout": ("held-out AUC", "held-out ΔAUC"),
