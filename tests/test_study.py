@@ -20,6 +20,7 @@ from lib.study.studies import STUDIES, get_study
 from lib.study.tables import rules_table, seed_agreement, study_table, val_curve_figure
 from lib.synthetic import FrameRange, generate_dataset
 from lib.utils.errors import ConfigError, DataError
+from lib.utils.machine import cpu_description
 
 
 @pytest.fixture()
@@ -136,6 +137,7 @@ def test_jobs_train_runs_at_once_in_processes_of_their_own(study_env: Path, monk
         run_study("main", [0], TINY, data, study_env / "out", jobs=2)
     record = json.loads(record_path(good, 0, TINY).read_text())  # the run in progress was let finish
     assert record["torch_threads"] == reproduce.job_threads(2) and record["sequences"] == {"val": 1, "test": 1}
+    assert record["cpu"] == cpu_description()
     assert not record_path(bad, 0, TINY).exists()
     monkeypatch.setitem(STUDIES, "main", (good, type(good)(**{**good.__dict__, "name": "again"})))
     run_study("main", [0, 1], TINY, data, study_env / "out", only=("again",), jobs=2)

@@ -27,6 +27,7 @@ from lib.study.pipeline import BENCHMARK_FRAMES, BENCHMARK_SPLITS, Run, ensure_b
 from lib.test.analysis.report import evaluate_trackers, write_report
 from lib.train.admin.environment import env_settings
 from lib.utils.errors import ConfigError, run_cli
+from lib.utils.machine import cpu_description
 
 LOGGER = logging.getLogger("demo")
 EPOCHS = 6
@@ -92,7 +93,8 @@ def main() -> int:
     written = write_report(report, out / "report", sequence=sequences[0].name)
     print(report.to_markdown())
     print(f"\nwrote {len(written)} report files to {out / 'report'}; total wall time "
-          f"{time.perf_counter() - started:.0f} s")
+          f"{time.perf_counter() - started:.0f} s on {cpu_description()} with {torch.get_num_threads()} torch "
+          "threads (the trained weights, and so the table, depend on both)")
     return 0
 
 

@@ -42,6 +42,7 @@ from lib.test.evaluation.running import WORKER_LOG_FORMAT
 from lib.test.parameter import config_label
 from lib.utils.errors import ConfigError, DataError
 from lib.utils.io import atomic_write_json
+from lib.utils.machine import cpu_description
 
 LOGGER = logging.getLogger("lib.study")
 AUC_TOLERANCE = 1e-6  # how far result files may score from their record's AUC (points) and still be its runs'
@@ -102,7 +103,8 @@ def _split_scores(run: Run, dataset: str, root: Path, epoch: int, run_id: int | 
 def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, out_root: Path,
                 threads: int = 0) -> dict[str, Any]:
     """Train, select the epoch on ``synth_ir_val`` by AUC, score ``synth_ir_test``; write and return the record (it
-    notes the torch thread count of the training: float sums, and so the trained weights, depend on it)."""
+    notes the torch thread count and the CPU of the training: float sums, and so the trained weights, depend on
+    both)."""
     run = study_run(variant, seed, budget, out_root)
     started = time.perf_counter()
     train(run, data_root)
@@ -117,7 +119,7 @@ def execute_run(variant: Variant, seed: int, budget: Budget, data_root: Path, ou
         "cfg_options": list(run.cfg_options), "val_auc": {str(e): v for e, v in val.items()},
         "chosen_epoch": chosen, "test": test, "sequences": {"val": val_count, "test": len(test_sequences)},
         "wall_time_s": {"train": round(trained - started, 1), "evaluate": round(time.perf_counter() - trained, 1)},
-        "torch_threads": torch.get_num_threads(),
+        "torch_threads": torch.get_num_threads(), "cpu": cpu_description(),
     }
     atomic_write_json(record_path(variant, seed, budget), record, indent=1)
     LOGGER.info("%s seed %d: test AUC %.1f (epoch %d)", variant.name, seed, test["auc"], chosen)
