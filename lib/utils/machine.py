@@ -3,7 +3,7 @@
 Training on CPU is deterministic under a seed on one machine, but MKL and oneDNN pick their kernels by the CPU's
 vendor and instruction set, so the same code, packages and seed give weights that differ in the last bits on another
 CPU, and a few hundred optimiser steps carry that into another network (docs/results.md, "The demo's table on
-another CPU"). Run records and the demo's report therefore name the CPU.
+another CPU"). Run records and the demo's last line therefore name the CPU.
 """
 from __future__ import annotations
 
