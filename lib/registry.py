@@ -10,10 +10,15 @@ import importlib
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Callable
 
 from lib.config.core import ConfigNode, apply_cfg_options, merge_experiment_file
 from lib.utils.errors import ConfigError
+
+if TYPE_CHECKING:
+    from torch import nn
+
+    from lib.test.parameter import TrackerParams
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 _NAME = re.compile(r"^[A-Za-z0-9_]+$")
@@ -64,7 +69,7 @@ class ScriptSpec:
         cfg = merge_experiment_file(self.default_config(), self.experiment_file(config_name))
         return apply_cfg_options(cfg, options)
 
-    def build_model(self, cfg: ConfigNode, training: bool) -> Any:
+    def build_model(self, cfg: ConfigNode, training: bool) -> nn.Module:
         """The script's ``nn.Module`` for ``cfg``; with ``training``, drop path on and MODEL.PRETRAIN_FILE loaded."""
         return _resolve(self.model)(cfg, training)
 
@@ -76,7 +81,7 @@ class ScriptSpec:
         """The test-time tracker class of the script."""
         return _resolve(self.tracker)
 
-    def parameters_fn(self) -> Any:
+    def parameters_fn(self) -> Callable[..., TrackerParams]:
         """The script's test-parameter function (lib/test/parameter/<script>.py)."""
         return _resolve(self.parameters)
 

@@ -100,3 +100,13 @@ def assert_refused_in_one_line(script: str, args: list[str], message: str) -> No
 def tiny_antiuav(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Session-wide tiny dataset: train 3, val 1, test 2 sequences of 12 frames (160x128)."""
     return write_tiny_dataset(tmp_path_factory.mktemp("data") / "tiny", {"train": 3, "val": 1, "test": 2})
+
+
+@pytest.fixture(scope="session")
+def synth_pair(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Session-wide realistic benchmark: ``<tmp>/synth_ir/test`` with 2 generated sequences of 14 frames (seed 5)."""
+    from lib.synthetic import FrameRange, generate_dataset
+
+    root = tmp_path_factory.mktemp("synth") / "synth_ir"
+    generate_dataset(root, 5, [("test", 2)], FrameRange(14, 14), progress=False)
+    return root

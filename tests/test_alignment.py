@@ -12,7 +12,7 @@ from torch import nn
 
 from conftest import write_tiny_dataset
 from lib.registry import REPO_ROOT, get_script
-from lib.test.analysis.alignment import alignment_stats, measure_alignment
+from lib.test.analysis.alignment import alignment_stats, alignment_summary, positive_outputs
 from lib.utils.errors import DataError
 from lib.utils.heatmap import generate_heatmap
 
@@ -37,6 +37,11 @@ class PeakAt(nn.Module):
         motion = torch.zeros(search.shape[0], 1, 16, 16)
         motion[..., 7, 7] = 1.0
         return {"motion_map": motion}
+
+
+def measure_alignment(network: nn.Module, batches: list[dict[str, torch.Tensor]]) -> dict[str, float]:
+    """What tracking/motion_alignment.py prints: the summary over the positive samples of ``batches``."""
+    return alignment_summary(positive_outputs(network, batches))
 
 
 def test_measure_uses_positive_samples_only() -> None:

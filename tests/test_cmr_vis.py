@@ -39,6 +39,14 @@ def test_frames_outside_the_tracked_range_are_refused(tiny_antiuav: Path) -> Non
         collect_responses(sequence, tracker("cmrtrack"), [1, 99])
 
 
+def test_a_network_without_a_motion_branch_is_refused_and_the_hook_removed(tiny_antiuav: Path) -> None:
+    sequence = get_dataset("synth_ir_test", root=tiny_antiuav)[0]
+    baseline = tracker("ostrack")
+    with pytest.raises(ConfigError, match="no diff_map, motion_map, score_map_app"):
+        collect_responses(sequence, baseline, [3])
+    assert not baseline.network._forward_hooks
+
+
 def test_grid_maps_are_drawn_around_the_points_their_cells_stand_for() -> None:
     grid = np.zeros((16, 16))
     grid[2, 3] = 1.0

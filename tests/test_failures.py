@@ -94,28 +94,21 @@ def test_counts_split_the_failed_frames_and_onsets_by_condition() -> None:
         count_conditions(cond, pred[:-1], factor=4.0)
 
 
-@pytest.fixture(scope="module")
-def synth_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    root = tmp_path_factory.mktemp("synth") / "synth_ir"
-    generate_dataset(root, 5, [("test", 2)], FrameRange(14, 14), progress=False)
-    return root
-
-
-def test_the_simulation_is_checked_against_the_labels_on_disk(synth_root: Path, tmp_path: Path) -> None:
-    conditions = benchmark_conditions(synth_root)
+def test_the_simulation_is_checked_against_the_labels_on_disk(synth_pair: Path, tmp_path: Path) -> None:
+    conditions = benchmark_conditions(synth_pair)
     assert sorted(conditions) == ["synth_test_0000", "synth_test_0001"]
-    labels = json.loads((synth_root / "test" / "synth_test_0001" / "IR_label.json").read_text())
+    labels = json.loads((synth_pair / "test" / "synth_test_0001" / "IR_label.json").read_text())
     cond = conditions["synth_test_0001"]
     np.testing.assert_array_equal(cond.exist, np.array(labels["exist"], bool))
     assert cond.displacement[0] == 0.0 and np.all(cond.displacement[1:] > 0.0)
     with pytest.raises(DataError, match="not a synthetic sequence name"):
-        simulate_benchmark_sequence(synth_root, "uav_0001")
+        simulate_benchmark_sequence(synth_pair, "uav_0001")
     with pytest.raises(DataError, match="not a synthetic benchmark config"):
         simulate_benchmark_sequence(tmp_path, "synth_test_0000")
     copy = tmp_path / "copy"
     (copy / "test" / "synth_test_0000").mkdir(parents=True)
-    (copy / "synth_config.json").write_text((synth_root / "synth_config.json").read_text())
-    labels = json.loads((synth_root / "test" / "synth_test_0000" / "IR_label.json").read_text())
+    (copy / "synth_config.json").write_text((synth_pair / "synth_config.json").read_text())
+    labels = json.loads((synth_pair / "test" / "synth_test_0000" / "IR_label.json").read_text())
     labels["gt_rect"][3][0] += 1.0
     (copy / "test" / "synth_test_0000" / "IR_label.json").write_text(json.dumps(labels))
     with pytest.raises(DataError, match="IR_label.json: labels differ from the simulation of synth_test_0000"):
@@ -137,12 +130,12 @@ def test_the_simulation_follows_the_crossover_model_of_the_config(tmp_path: Path
         simulate_benchmark_sequence(root, "synth_test_0002")
 
 
-def test_a_rows_counts_sum_over_its_recorded_runs(synth_root: Path, tmp_path: Path,
+def test_a_rows_counts_sum_over_its_recorded_runs(synth_pair: Path, tmp_path: Path,
                                                   monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(records, "RESULTS_DIR", tmp_path / "results")
     variant = get_study("search_factor")[0]
     assert tracked_search_factor(variant) == 6.0 and tracked_search_factor(get_study("main")[0]) == 4.0
-    sequences = get_dataset("synth_ir_test", root=synth_root)
+    sequences = get_dataset("synth_ir_test", root=synth_pair)
     out = tmp_path / "out"
     for seed, shift in ((0, 0.0), (1, 400.0)):  # exact boxes, and boxes far to the right
         record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(Budget()),
@@ -150,7 +143,7 @@ def test_a_rows_counts_sum_over_its_recorded_runs(synth_root: Path, tmp_path: Pa
         write_fake_results(results_folder(variant, record, out, None, "test"), sequences, shift)
         record_path(variant, seed).parent.mkdir(parents=True, exist_ok=True)
         record_path(variant, seed).write_text(json.dumps(record))
-    conditions = benchmark_conditions(synth_root)
+    conditions = benchmark_conditions(synth_pair)
     scored_frames = sum(int(c.exist[1:].sum()) for c in conditions.values())
     seeds, exact = row_condition_counts(variant, Budget(), None, "test", conditions, out, seeds=[0])
     assert seeds == [0] and exact.frames.sum() == scored_frames and exact.failed.sum() == 0

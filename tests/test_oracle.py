@@ -18,7 +18,6 @@ from lib.study.oracle import ORACLE_RUN_IDS, oracle_conditions, oracle_folder, o
 from lib.study.records import Budget, record_path
 from lib.study.reproduce import results_folder, score_results, study_run
 from lib.study.studies import get_study
-from lib.synthetic import FrameRange, generate_dataset
 from lib.test.analysis.failures import FrameConditions
 from lib.test.analysis.oracle import OracleMotionTracker, crop_heatmap, visible_frames
 from lib.test.evaluation.datasets import get_dataset
@@ -92,14 +91,7 @@ def test_the_tracker_hands_the_network_the_label_gaussian_in_shown_frames_only(t
                         motion=torch.zeros(1, 1, 8, 8))
 
 
-@pytest.fixture(scope="module")
-def synth_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    root = tmp_path_factory.mktemp("synth") / "synth_ir"
-    generate_dataset(root, 5, [("test", 2)], FrameRange(10, 10), progress=False)
-    return root
-
-
-def test_a_rows_table_tracks_each_mode_once_beside_the_records_own_auc(synth_root: Path, tmp_path: Path,
+def test_a_rows_table_tracks_each_mode_once_beside_the_records_own_auc(synth_pair: Path, tmp_path: Path,
                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(records, "RESULTS_DIR", tmp_path / "results")
     variant = next(v for v in get_study("search_factor") if v.name == "cmrtrack_fbn_cg_sf6")
@@ -113,13 +105,13 @@ def test_a_rows_table_tracks_each_mode_once_beside_the_records_own_auc(synth_roo
               "chosen_epoch": 12, "test": {"auc": 41.5, "p": 52.0}}
     record_path(variant, 0).parent.mkdir(parents=True)
     record_path(variant, 0).write_text(json.dumps(record))
-    table = oracle_table(variant, budget, [0], "test", synth_root, out, ["oracle", "visible"])
+    table = oracle_table(variant, budget, [0], "test", synth_pair, out, ["oracle", "visible"])
     lines = table.splitlines()
     assert [cell.strip() for cell in lines[0].split("|")[1:-1]] == [
         "seed", "chosen epoch", "own M_t AUC", "own M_t P", "oracle AUC", "oracle P", "visible AUC", "visible P"]
     cells = [cell.strip() for cell in lines[2].split("|")[1:-1]]
     assert cells[:4] == ["0", "12", "41.5", "52.0"] and len(lines) == 4
-    sequences = get_dataset("synth_ir_test", root=synth_root)
+    sequences = get_dataset("synth_ir_test", root=synth_pair)
     for mode, cell, run_id in (("oracle", 4, 2002), ("visible", 6, 2000)):
         folder = oracle_folder(variant, record, mode, "test", out)
         assert folder == run.save_dir / "test" / "tracking_results" / "cmrtrack" / f"vit_tiny_synth_{run_id}" / \
@@ -134,23 +126,23 @@ def test_a_rows_table_tracks_each_mode_once_beside_the_records_own_auc(synth_roo
     assert len(set(ORACLE_RUN_IDS.values())) == 4
     with monkeypatch.context() as patch:
         patch.setattr(study_oracle, "track_sequence", lambda *args: pytest.fail("tracked again"))
-        assert oracle_table(variant, budget, [0], "test", synth_root, out, ["oracle", "visible"]) == table
+        assert oracle_table(variant, budget, [0], "test", synth_pair, out, ["oracle", "visible"]) == table
     write_fake_results(results_folder(variant, record, out, None, "test"), sequences, 0.0)
     write_fake_results(oracle_folder(variant, record, "visible", "test", out), sequences, 400.0)
-    conditions = benchmark_conditions(synth_root)
+    conditions = benchmark_conditions(synth_pair)
     counts = oracle_conditions(variant, budget, [0], "test", conditions, out, ["visible"])
     frames = sum(int(cond.exist[1:].sum()) for cond in conditions.values())
     assert list(counts) == ["own M_t", "visible"]
     assert counts["own M_t"].centred.sum() == frames and counts["own M_t"].failed.sum() == 0
     assert counts["visible"].centred.sum() == 0 and counts["visible"].failed.sum() == frames
     with pytest.raises(ConfigError, match="cmrtrack_fbn_cg_sf6: no record with this budget for seed 1"):
-        oracle_table(variant, budget, [0, 1], "test", synth_root, out, ["oracle"])
+        oracle_table(variant, budget, [0, 1], "test", synth_pair, out, ["oracle"])
     with pytest.raises(ConfigError, match="no held-out set scores"):
-        oracle_table(variant, budget, [0], "holdout", synth_root, out, ["oracle"])
+        oracle_table(variant, budget, [0], "holdout", synth_pair, out, ["oracle"])
     with pytest.raises(ConfigError, match="split must be one of test, holdout, got 'holdout_invert'"):
-        oracle_table(variant, budget, [0], "holdout_invert", synth_root, out, ["oracle"])
+        oracle_table(variant, budget, [0], "holdout_invert", synth_pair, out, ["oracle"])
     with pytest.raises(ConfigError, match="motion modes must be some of oracle, visible, got model"):
-        oracle_table(variant, budget, [0], "test", synth_root, out, ["model"])
+        oracle_table(variant, budget, [0], "test", synth_pair, out, ["model"])
 
 
 @pytest.mark.parametrize("options, message", [

@@ -8,8 +8,9 @@ import torch
 from torch import nn
 
 from lib.models.cmr.fusion import ScoreFusion, logit, soft_argmax
-from lib.test.analysis.reliability import (correlation, measure_reliability, peak_centres, reliability_samples,
-                                           summarise)
+from lib.test.analysis.alignment import positive_outputs
+from lib.test.analysis.reliability import (correlation, peak_centres, reliability_samples, reliability_summary,
+                                           reliability_temperature, summarise)
 from lib.utils.errors import ConfigError, DataError
 from lib.utils.heatmap import generate_heatmap
 
@@ -73,6 +74,13 @@ def batch(positive: list[bool]) -> dict[str, torch.Tensor]:
     return {"template_images": images, "search_images": images, "history_images": images,
             "search_anno": torch.tensor([[0.40, 0.40, 0.1, 0.1]] * len(positive)),
             "positive": torch.tensor(positive)}
+
+
+def measure_reliability(network: nn.Module, batches: list[dict[str, torch.Tensor]],
+                        other_temperatures: tuple[float, ...] = ()) -> dict[str, float]:
+    """What ``tracking/motion_alignment.py --reliability`` prints for ``batches``."""
+    temperature = reliability_temperature(network)
+    return reliability_summary(positive_outputs(network, batches), temperature, other_temperatures)
 
 
 def test_measure_needs_a_learned_reliability_and_two_samples() -> None:

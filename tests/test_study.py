@@ -423,7 +423,7 @@ def test_a_record_of_other_settings_is_refused_not_skipped_and_a_broken_one_is_n
     path = record_path(variant, 0, TINY)
     path.parent.mkdir(parents=True)
     stale = {"variant": {**dataclasses.asdict(variant), "cfg_options": ["MODEL.OLD=1"]}, "seed": 0,
-             "budget": dataclasses.asdict(TINY)}
+             "budget": dataclasses.asdict(TINY), "chosen_epoch": 2, "val_auc": {"2": 50.0}, "test": {"auc": 50.0}}
     path.write_text(json.dumps(stale))
     data = study_env / "data" / "synth_ir"
     with pytest.raises(ConfigError, match=r"ostrack__seed0__2x32v1\.json: made with other settings than variant "
@@ -436,6 +436,13 @@ def test_a_record_of_other_settings_is_refused_not_skipped_and_a_broken_one_is_n
     path.write_text("[1, 2]")
     with pytest.raises(DataError, match="not a run record"):
         complete_run(variant, 0, TINY, data, study_env / "out")
+    for key, value, message in (("seed", None, "'seed' missing or not a JSON int"),
+                                ("chosen_epoch", "2", "'chosen_epoch' missing or not a JSON int"),
+                                ("test", {"p": 1.0}, "'test' has no numeric 'auc'")):
+        path.write_text(json.dumps({**stale, key: value} if value is not None else
+                                   {k: v for k, v in stale.items() if k != key}))
+        with pytest.raises(DataError, match=message):
+            load_records(variant, TINY)
 
 
 def test_reproduce_checks_its_options_before_it_generates_a_benchmark(tmp_path: Path) -> None:

@@ -140,8 +140,10 @@ def test_resume_keeps_complete_and_replaces_incomplete(small_set: Path, tmp_path
     inode = kept.stat().st_ino
     (out / "train" / "synth_train_0001" / "000004.jpg").unlink()
     (out / "train" / ".tmp-synth_train_0002").mkdir()
+    (out / "test" / ".old-synth_test_0000").mkdir()  # left by a kill while a sequence was being replaced
     counts = generate_dataset(out, 3, [("train", 2), ("test", 1)], SMALL, progress=False)
     assert counts == {"written": 1, "kept": 2, "others": 0}
+    assert not [p for p in out.glob("*/.*-synth_*")]
     assert kept.stat().st_ino == inode
     assert _files(out) == reference
     with pytest.raises(CmrError, match=CONFIG_FILE):

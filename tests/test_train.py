@@ -19,10 +19,10 @@ from lib.train.admin.environment import make_settings
 from lib.train.base_functions import build_dataloaders
 from lib.train.optimization import get_optimizer_scheduler
 from lib.train.trainers import LTRTrainer, TrainSettings
-from lib.train.trainers.base_trainer import RESEED_STRIDE, read_loss_log
+from lib.train.trainers.base_trainer import RESEED_STRIDE, LossLog, read_loss_log
 from lib.train.trainers.ltr_trainer import amp_dtype, cpu_has_bf16
 from lib.utils.checkpoint import safe_load
-from lib.utils.errors import CheckpointError, ConfigError
+from lib.utils.errors import CheckpointError, ConfigError, DataError
 from lib.utils.focal_loss import focal_loss
 from lib.utils.heatmap import gaussian_radius, generate_heatmap
 
@@ -252,6 +252,25 @@ def test_resume_gives_identical_losses(uninterrupted: TrainSettings, data_root: 
     got = [(r["epoch"], r["iter"], r["Loss/total"]) for r in read_loss_log(resumed.settings.loss_file)]
     assert len(expected) == 6 and got == expected
     assert resumed.epoch == 2
+
+
+def test_a_partial_last_loss_line_is_dropped_and_a_broken_middle_one_named(tmp_path: Path) -> None:
+    path = tmp_path / "run.losses.jsonl"
+    log = LossLog(path, enabled=True)
+    for epoch, it in [(1, 1), (1, 2), (2, 1)]:
+        log.append({"epoch": epoch, "iter": it, "Loss/total": 1.0 / it})
+    path.write_text(path.read_text() + '{"epoch": 2, "it')
+    assert [(r["epoch"], r["iter"]) for r in read_loss_log(path)] == [(1, 1), (1, 2), (2, 1)]
+    log.keep_until(1)
+    assert path.read_text() == '{"epoch": 1, "iter": 1, "Loss/total": 1.0}\n{"epoch": 1, "iter": 2, "Loss/total": 0.5}\n'
+    path.write_text('{"epoch": 1}\nnot json\n{"epoch": 2}\n')
+    with pytest.raises(DataError, match=r"run.losses.jsonl:2: not a JSON record"):
+        read_loss_log(path)
+    path.write_text('{"iter": 1}\n')
+    with pytest.raises(DataError, match=r":1: a loss record needs an integer 'epoch'"):
+        log.keep_until(1)
+    with pytest.raises(DataError, match="no loss log"):
+        read_loss_log(tmp_path / "missing.jsonl")
 
 
 def test_truncated_newest_checkpoint_is_skipped(uninterrupted: TrainSettings, data_root: Path, tmp_path: Path,

@@ -21,6 +21,7 @@ import torch
 
 from lib.registry import get_script
 from lib.synthetic import FrameRange, iter_sequence
+from lib.test.tracker.basetracker import BaseTracker
 from lib.utils.errors import run_cli
 
 
@@ -35,7 +36,7 @@ def parse_args() -> argparse.Namespace:
     return parser.parse_args()
 
 
-def make_trackers(config: str, precision: str) -> dict:
+def make_trackers(config: str, precision: str) -> dict[str, BaseTracker]:
     """``{script: tracker}`` with shared backbone/head weights."""
     torch.manual_seed(0)
     trackers = {}

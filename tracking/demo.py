@@ -72,7 +72,6 @@ def main() -> int:
     args = parse_args()
     if not math.isfinite(args.budget) or args.budget <= 0:
         raise ConfigError(f"--budget must be a positive number, got {args.budget}")
-    torch.set_num_threads(max(torch.get_num_threads(), 1))
     out = Path(args.out).resolve()
     data = Path(args.data).resolve() if args.data else default_data(args.seed)
     runs = demo_runs(out, args.seed, args.budget)

@@ -34,7 +34,7 @@ from lib.utils.errors import ConfigError, run_cli
 
 
 def model_inputs(model: nn.Module, template_size: int, search_size: int, device: torch.device,
-                 dtype: torch.dtype = torch.float32) -> tuple:
+                 dtype: torch.dtype = torch.float32) -> tuple[torch.Tensor, ...]:
     """Batch-1 random inputs for ``model`` (see the module docstring for ``profile_inputs``)."""
     gen = torch.Generator().manual_seed(0)
     template = torch.randn(1, 3, template_size, template_size, generator=gen).to(device, dtype)
@@ -44,13 +44,14 @@ def model_inputs(model: nn.Module, template_size: int, search_size: int, device:
 
 
 def count_parameters(model: nn.Module) -> int:
+    """Number of parameter elements of ``model``."""
     return sum(p.numel() for p in model.parameters())
 
 
 LAYER_OPS = ("convolution", "mm", "addmm")  # what Conv2d and Linear dispatch to; attention products are bmm
 
 
-def count_macs(model: nn.Module, inputs: tuple) -> tuple[int, int]:
+def count_macs(model: nn.Module, inputs: tuple[torch.Tensor, ...]) -> tuple[int, int]:
     """Multiply-accumulates of one forward (FLOPs / 2 of ``FlopCounterMode``, bias excluded): (every operation,
     convolutions and linear layers only). Attention is computed explicitly so that its matrix products are counted
     in the first; the second counts the operations that layers dispatch to, so that a convolution written

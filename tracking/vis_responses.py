@@ -16,6 +16,7 @@ from lib.registry import get_script
 from lib.test.analysis.responses import collect_responses, write_responses
 from lib.test.evaluation.datasets import get_dataset
 from lib.test.parameter import config_label
+from lib.test.tracker.basetracker import BaseTracker
 from lib.train.admin.environment import env_settings
 from lib.utils.antiuav_io import check_sequence_name
 from lib.utils.errors import ConfigError, run_cli
@@ -39,6 +40,7 @@ def parse_args() -> argparse.Namespace:
 
 
 def parse_frames(text: str) -> list[int]:
+    """``--frames`` as sorted distinct frame numbers; ConfigError naming the option otherwise."""
     try:
         frames = sorted({int(t) for t in text.split(",") if t.strip()})
     except ValueError as err:
@@ -49,7 +51,8 @@ def parse_frames(text: str) -> list[int]:
 
 
 def make_tracker(script: str, config: str, checkpoint: str | None, save_dir: str | None,
-                 cfg_options: list[str] | None = None):
+                 cfg_options: list[str] | None = None) -> BaseTracker:
+    """The test-time tracker of ``script`` with ``config``'s parameters on the CPU."""
     spec = get_script(script)
     params = spec.parameters_fn()(config, cfg_options=cfg_options, checkpoint=checkpoint, device="cpu",
                                   save_dir=save_dir)

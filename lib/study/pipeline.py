@@ -15,6 +15,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from lib.config.core import ConfigNode
 from lib.registry import REPO_ROOT, get_script
 from lib.synthetic.target import DEFAULT_CROSSOVER
 from lib.synthetic.writer import CONFIG_FILE, parse_frames, read_config
@@ -48,11 +49,12 @@ class Run:
     save_dir: Path
     cfg_options: tuple[str, ...] = field(default_factory=tuple)
 
-    def cfg(self):
+    def cfg(self) -> ConfigNode:
         """The run's merged configuration."""
         return get_script(self.script).load_config(self.config, list(self.cfg_options))
 
     def checkpoint(self, epoch: int) -> Path:
+        """The run's checkpoint file of ``epoch`` (OSTrack's ``<prefix>_ep0012.pth.tar`` under ``save_dir``)."""
         return default_checkpoint(self.script, self.config, epoch, self.save_dir)
 
 

@@ -146,18 +146,29 @@ def rule_epoch(record: dict[str, Any], rule: DecodingRule | None, scored: dict[s
     return scored.get("epoch")
 
 
+RECORD_FIELDS: dict[str, type] = {
+    "variant": dict, "budget": dict, "seed": int, "chosen_epoch": int, "val_auc": dict, "test": dict}
+"""The keys every run record has, with their JSON types, which the tables, the bar and the bootstrap read."""
+
+
 def read_record(path: Path) -> dict[str, Any]:
     """The run record at ``path``.
 
     Raises:
-        DataError: the file is not a JSON object with a ``variant`` and a ``budget`` (names the file).
+        DataError: naming the file, when it is not a JSON object with the keys and types of :data:`RECORD_FIELDS`
+            and a numeric ``test.auc``.
     """
     try:
         record = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise DataError(f"{path}: not a readable run record ({err})") from err
-    if not isinstance(record, dict) or not {"variant", "budget"} <= set(record):
-        raise DataError(f"{path}: not a run record (a JSON object with 'variant' and 'budget')")
+    if not isinstance(record, dict):
+        raise DataError(f"{path}: not a run record (a JSON object)")
+    for key, kind in RECORD_FIELDS.items():
+        if not isinstance(record.get(key), kind) or isinstance(record.get(key), bool):
+            raise DataError(f"{path}: not a run record ('{key}' missing or not a JSON {kind.__name__})")
+    if not isinstance(record["test"].get("auc"), (int, float)):
+        raise DataError(f"{path}: not a run record ('test' has no numeric 'auc')")
     return record
 
 

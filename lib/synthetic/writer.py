@@ -3,7 +3,8 @@
 ``<out>/<split>/<seq>/000001.jpg ...`` (640x512, 3-channel grey JPEG), ``<out>/<split>/<seq>/IR_label.json`` and
 ``<out>/<split>/att/<seq>.txt``. A sequence is rendered into a hidden temporary folder (``.tmp-<seq>``, ignored by
 :func:`lib.utils.antiuav_io.list_sequences`), its attribute file is written atomically, and the folder is renamed
-into place last: a sequence folder that exists is complete. On a rerun, complete sequences are kept and anything
+into place last (a sequence it replaces is first renamed aside to ``.old-<seq>``, then removed): a sequence folder
+that exists is complete. On a rerun, complete sequences are kept and anything
 else is regenerated; every sequence depends only on (seed, split, index, frames, crossover model), so the result
 is byte-identical. Temporary folders left by an interrupted run are removed, and until a run completes, the
 marker ``<out>/.generating`` makes every reader refuse the folder. ``<out>/synth_config.json`` records the
@@ -108,9 +109,12 @@ def write_sequence(split_dir: Path, sim: Simulation, seed: int, split: str, inde
         (temp / f"{t + 1:06d}.jpg").write_bytes(encode_frame(frame))
     (temp / LABEL_FILE).write_text(json.dumps(sim.label_json()))
     atomic_write_text(split_dir / "att" / f"{sim.name}.txt", attribute_line(sim))
+    old = split_dir / f".old-{sim.name}"
+    shutil.rmtree(old, ignore_errors=True)
     if final.exists():
-        shutil.rmtree(final)
+        final.rename(old)
     temp.rename(final)
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def check_crossover(model: str, where: str, error: type[CmrError] = CmrError) -> str:
@@ -180,7 +184,7 @@ def generate_dataset(out: str | Path, seed: int, splits: list[tuple[str, int]], 
     marker = out / INCOMPLETE_MARKER
     marker.touch()
     for split, _ in splits:
-        for stale in (out / split).glob(".tmp-*"):
+        for stale in [*(out / split).glob(".tmp-*"), *(out / split).glob(".old-*")]:
             shutil.rmtree(stale, ignore_errors=True)
     jobs = [(split, index) for split, count in splits for index in range(count)]
     counts = {"written": 0, "kept": 0, "others": 0}

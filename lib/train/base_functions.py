@@ -9,16 +9,15 @@ from __future__ import annotations
 
 from typing import Any
 
-from lib.train.admin.environment import EnvSettings, env_settings
+from lib.train.admin.environment import SPLITS, EnvSettings, env_settings
 from lib.train.data.loader import EpochSampler, LTRLoader
 from lib.train.data.processing import TrackingProcessing
 from lib.train.data.sampler import SamplingSettings, TrackingSampler
 from lib.train.dataset.antiuav410 import AntiUAV410
 from lib.utils.errors import ConfigError
 
-_ROOTS = {"ANTIUAV410": "antiuav410_dir", "SYNTH_IR": "synth_ir_dir"}
-_SPLITS = ("train", "val", "test")
-DATASET_NAMES = tuple(f"{family}_{split}" for family in _ROOTS for split in _SPLITS)
+TRAIN_FAMILIES = ("antiuav410", "synth_ir")
+DATASET_NAMES = tuple(f"{family.upper()}_{split}" for family in TRAIN_FAMILIES for split in SPLITS)
 
 
 def names2datasets(name_list: list[str], settings: EnvSettings | None = None,
@@ -39,7 +38,7 @@ def names2datasets(name_list: list[str], settings: EnvSettings | None = None,
         if name not in DATASET_NAMES:
             raise ConfigError(f"{key}: unknown dataset {name!r} (available: {', '.join(DATASET_NAMES)})")
         family, _, split = name.rpartition("_")
-        datasets.append(AntiUAV410(getattr(settings, _ROOTS[family]), split, name))
+        datasets.append(AntiUAV410(settings.dataset_root(family.lower()), split, name))
     return datasets
 
 

@@ -25,6 +25,7 @@ def add_training_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def request_from_args(args: argparse.Namespace) -> TrainRequest:
+    """The :class:`TrainRequest` of parsed :func:`add_training_arguments` options (``save_dir`` made absolute)."""
     return TrainRequest(script=args.script, config=args.config, save_dir=Path(args.save_dir).resolve(),
                         seed=args.seed, cfg_options=tuple(args.cfg_options),
                         find_unused_parameters=args.find_unused_parameters)

@@ -97,7 +97,8 @@ class TargetEraser:
 
     def fill(self, images: torch.Tensor, boxes: torch.Tensor, mask: torch.Tensor,
              generator: torch.Generator | None = None) -> torch.Tensor:
-        """The (B, C, H, W) values that replace the erased pixels."""
+        """The (B, C, H, W) values that replace the erased pixels of ``images`` (B, C, H, W); ``boxes`` (B, 4)
+        normalised ``xywh`` and ``mask`` (B, 1, H, W) bool are the erased boxes and their pixels."""
         whole = torch.ones_like(mask)
         if self.mode == "global_mean":
             return _masked_channel_mean(images, whole).expand_as(images)

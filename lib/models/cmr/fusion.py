@@ -75,7 +75,8 @@ class ScoreFusion(nn.Module):
                             if learned_reliability else None)
 
     def forward(self, score: torch.Tensor, motion: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Returns ``score_map`` (S_final), ``score_map_motion`` (S_m), ``delta`` (B,1,H,W), ``reliability`` (B,1).
+        """``score`` S_t and ``motion`` M_t, both (B,1,H,W) in (0, 1) on the score grid -> ``score_map`` (S_final),
+        ``score_map_motion`` (S_m), ``delta`` (B,1,H,W), ``reliability`` (B,1).
 
         Computes in the dtype of its own parameters, whatever the inputs' dtype: the test tracker keeps this module
         in float32 when the network runs in bf16 or fp16 (see :mod:`lib.test.tracker.cmrtrack`).

@@ -45,7 +45,8 @@ class OSTrack(nn.Module):
                 "offset_map": offset_map}
 
     def forward(self, template: torch.Tensor, search: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Head outputs (see :meth:`forward_head`) plus ``backbone_feat`` (B, Nz+Nx, C)."""
+        """``template`` (B,3,Hz,Wz) and ``search`` (B,3,Hx,Wx), normalised with DATA.MEAN / DATA.STD -> head
+        outputs (see :meth:`forward_head`) plus ``backbone_feat`` (B, Nz+Nx, C)."""
         feat = self.forward_backbone(template, search)
         out = self.forward_head(self.search_feature_map(feat))
         out["backbone_feat"] = feat

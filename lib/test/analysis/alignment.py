@@ -69,8 +69,3 @@ def alignment_summary(outputs: Outputs) -> dict[str, float]:
     plus ``samples``."""
     samples = concat_samples(alignment_stats(out["motion_map"].float(), heatmap) for out, heatmap in outputs)
     return {**{key: float(values.mean()) for key, values in samples.items()}, "samples": float(len(samples["s_f"]))}
-
-
-def measure_alignment(network: nn.Module, batches: Iterable[dict[str, torch.Tensor]]) -> dict[str, float]:
-    """:func:`alignment_summary` of the network's :func:`positive_outputs` on ``batches``."""
-    return alignment_summary(positive_outputs(network, batches))

@@ -8,13 +8,13 @@ localisation error, the distance from ``M_t``'s peak cell to ``G``'s peak cell. 
 """
 from __future__ import annotations
 
-from typing import Iterable, Sequence
+from typing import Sequence
 
 import torch
 from torch import nn
 
 from lib.models.cmr.fusion import centre_distance, logit, reliability_features
-from lib.test.analysis.alignment import Outputs, concat_samples, peak_cells, positive_outputs
+from lib.test.analysis.alignment import Outputs, concat_samples, peak_cells
 from lib.utils.errors import ConfigError, DataError
 
 
@@ -77,11 +77,3 @@ def reliability_summary(outputs: Outputs, temperature: float, other_temperatures
     if len(samples["r"]) < 2:
         raise DataError("only one positive sample with a target cell in the batches measured (more batches?)")
     return summarise(samples)
-
-
-def measure_reliability(network: nn.Module, batches: Iterable[dict[str, torch.Tensor]],
-                        other_temperatures: Sequence[float] = ()) -> dict[str, float]:
-    """:func:`reliability_summary` of the network's :func:`positive_outputs` on ``batches`` (needs a network with a
-    learned reliability MLP)."""
-    temperature = reliability_temperature(network)
-    return reliability_summary(positive_outputs(network, batches), temperature, other_temperatures)

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 from matplotlib.figure import Figure
+from torch.utils.hooks import RemovableHandle
 
 from lib.test.analysis.plots import safe_name, save_figure
 from lib.test.evaluation.datasets import Sequence
@@ -39,16 +41,23 @@ class FrameResponses:
     baseline_centre: np.ndarray | None
 
 
-def _capture(tracker: BaseTracker) -> dict:
-    """Attach a hook that keeps the last forward's inputs and outputs of ``tracker.network``."""
-    seen: dict = {}
+def _capture(tracker: BaseTracker) -> tuple[dict[str, Any], RemovableHandle]:
+    """Attach a hook that keeps the last forward's search input ``(1, 3, S, S)`` and output dict of
+    ``tracker.network``, whether ``search`` is passed by position (second) or by keyword; -> (store, handle)."""
+    seen: dict[str, Any] = {}
 
-    def hook(module: torch.nn.Module, args: tuple, out: dict) -> None:
-        seen["search"] = args[1]
+    def hook(module: torch.nn.Module, args: tuple, kwargs: dict, out: dict[str, torch.Tensor]) -> None:
+        seen["search"] = kwargs["search"] if "search" in kwargs else args[1]
         seen["out"] = out
 
-    tracker.network.register_forward_hook(hook)
-    return seen
+    return seen, tracker.network.register_forward_hook(hook, with_kwargs=True)
+
+
+def _check_maps(out: dict[str, torch.Tensor], tracker: BaseTracker) -> None:
+    missing = [key for key, _ in MAPS if key not in out]
+    if missing:
+        raise ConfigError(f"{type(tracker).__name__}: its network returns no {', '.join(missing)}; the response "
+                          f"panels need a script with a motion branch (cmrtrack)")
 
 
 def _centre(box: list[float]) -> np.ndarray | None:
@@ -69,15 +78,24 @@ def collect_responses(sequence: Sequence, tracker: BaseTracker, frames: list[int
     """Track ``sequence`` causally up to the last of ``frames`` (1-based) and keep their responses.
 
     Raises:
-        ConfigError: a frame number outside the sequence, or at or before the initialisation frame.
+        ConfigError: a frame number outside the sequence, or at or before the initialisation frame; a tracker
+            whose network returns none of the maps (the baseline's).
     """
     start = first_labelled_frame(sequence.labels, sequence.name)
-    wanted = set(frames)
     bad = [f for f in frames if not start + 1 < f <= sequence.num_frames]
     if bad:
         raise ConfigError(f"--frames {bad}: {sequence.name} is tracked from frame {start + 2} to "
                           f"{sequence.num_frames} (frame {start + 1} initialises the tracker)")
-    seen = _capture(tracker)
+    seen, handle = _capture(tracker)
+    try:
+        return _track_and_keep(sequence, tracker, start, set(frames), baseline, seen)
+    finally:
+        handle.remove()
+
+
+def _track_and_keep(sequence: Sequence, tracker: BaseTracker, start: int, wanted: set[int],
+                    baseline: BaseTracker | None, seen: dict[str, Any]) -> list[FrameResponses]:
+    """The loop of :func:`collect_responses`, with ``seen`` filled by the hook of :func:`_capture`."""
     cfg = tracker.params.cfg
     collected = []
     for index, image in enumerate(sequence.iter_frames()):
@@ -92,6 +110,7 @@ def collect_responses(sequence: Sequence, tracker: BaseTracker, frames: list[int
             continue
         window = tracker.search_window()
         tracker.track(image)
+        _check_maps(seen["out"], tracker)
         baseline_box = baseline.track(image)["target_bbox"] if baseline is not None else []
         if number in wanted:
             out = seen["out"]
@@ -101,7 +120,7 @@ def collect_responses(sequence: Sequence, tracker: BaseTracker, frames: list[int
                 maps={key: out[key][0, 0].float().cpu().numpy() for key, _ in MAPS}, window=window,
                 gt_centre=_to_crop(window, _centre(gt)),
                 baseline_centre=_to_crop(window, _centre(baseline_box))))
-        if number >= max(frames):
+        if number >= max(wanted):
             break
     return collected
 

@@ -10,15 +10,20 @@ workers) that cannot be handed settings directly, e.g. in tests.
 """
 from __future__ import annotations
 
-import importlib
+import importlib.util
 import os
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 from lib.registry import REPO_ROOT
+from lib.utils.errors import ConfigError
 
 DATA_DIR_VARIABLE = "CMRTRACK_DATA_DIR"
 DATA_FIELDS = ("data_dir", "antiuav410_dir", "antiuav_dir", "synth_ir_dir")
+DATASET_ROOT_FIELDS = {"antiuav410": "antiuav410_dir", "antiuav": "antiuav_dir", "synth_ir": "synth_ir_dir"}
+"""Dataset family (the lower-case prefix of a dataset name, e.g. ``synth_ir`` of ``synth_ir_test``) -> the
+:class:`EnvSettings` field that holds its split folders."""
+SPLITS = ("train", "val", "test")
 
 
 @dataclass(frozen=True)
@@ -43,6 +48,10 @@ class EnvSettings:
         """``<save_dir>/checkpoints/train``."""
         return self.save_dir / "checkpoints" / "train"
 
+    def dataset_root(self, family: str) -> Path:
+        """The folder holding the split folders of a family of :data:`DATASET_ROOT_FIELDS`."""
+        return getattr(self, DATASET_ROOT_FIELDS[family])
+
 
 def make_settings(workspace_dir: str | Path, data_dir: str | Path, save_dir: str | Path) -> EnvSettings:
     """Settings with the standard dataset folders under ``data_dir``."""
@@ -65,12 +74,39 @@ def render_local_file(settings: EnvSettings) -> str:
     return "\n".join(lines + ["}", ""])
 
 
+def read_local_paths(path: Path) -> dict[str, str]:
+    """The ``PATHS`` dict of a ``local.py`` (keys: :class:`EnvSettings` field names, values: folders).
+
+    Raises:
+        ConfigError: naming ``path``, when the file does not run, has no ``PATHS`` dict, or names an unknown key
+            or a value that is not a path.
+    """
+    spec = importlib.util.spec_from_file_location("cmrtrack_local_paths", path)
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    except Exception as err:
+        raise ConfigError(f"{path}: does not run ({type(err).__name__}: {err})") from err
+    paths = getattr(module, "PATHS", None)
+    if not isinstance(paths, dict):
+        raise ConfigError(f"{path}: PATHS must be a dict of folder names to paths")
+    known = [f.name for f in fields(EnvSettings)]
+    unknown = sorted(str(key) for key in paths if key not in known)
+    if unknown:
+        raise ConfigError(f"{path}: unknown PATHS key(s) {', '.join(unknown)}; known: {', '.join(known)}")
+    not_paths = sorted(key for key, value in paths.items() if not isinstance(value, (str, os.PathLike)))
+    if not_paths:
+        raise ConfigError(f"{path}: PATHS[{not_paths[0]!r}] must be a path string")
+    return paths
+
+
 def env_settings() -> EnvSettings:
     """Paths from ``lib/train/admin/local.py`` if present, else defaults under the repository root; then the
     ``CMRTRACK_DATA_DIR`` override."""
     settings = make_settings(REPO_ROOT, REPO_ROOT / "data", REPO_ROOT / "output")
-    if (REPO_ROOT / "lib" / "train" / "admin" / "local.py").is_file():
-        paths = getattr(importlib.import_module("lib.train.admin.local"), "PATHS", {})
+    local_file = REPO_ROOT / "lib" / "train" / "admin" / "local.py"
+    if local_file.is_file():
+        paths = read_local_paths(local_file)
         settings = EnvSettings(**{f.name: Path(paths.get(f.name, getattr(settings, f.name)))
                                   for f in fields(EnvSettings)})
     data_dir = os.environ.get(DATA_DIR_VARIABLE)

@@ -27,10 +27,6 @@ class BaseVideoDataset(ABC):
         """Dataset name, e.g. ``ANTIUAV410_train``."""
         return self.name
 
-    def is_video_sequence(self) -> bool:
-        """Always True: every sequence is a video (pytracking also serves image datasets)."""
-        return True
-
     @abstractmethod
     def get_num_sequences(self) -> int:
         """Number of sequences."""

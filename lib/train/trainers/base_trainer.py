@@ -32,7 +32,7 @@ from torch import nn
 from lib.config.core import ConfigNode, flatten
 from lib.train.actors.base_actor import BaseActor
 from lib.utils.checkpoint import safe_load
-from lib.utils.errors import CheckpointError
+from lib.utils.errors import CheckpointError, DataError
 from lib.utils.io import atomic_torch_save, atomic_write_text
 
 LOGGER = logging.getLogger("lib.train")
@@ -147,6 +147,31 @@ def state_dict_mismatch(net: nn.Module, state: dict[str, torch.Tensor]) -> list[
     return problems
 
 
+def _parse_loss_lines(path: Path) -> list[tuple[str, dict[str, Any]]]:
+    """(line, record) pairs of a loss log, in order; a partial last line (a run killed while appending) is left
+    out.
+
+    Raises:
+        DataError: naming ``path`` and the line, for a malformed line before the last or a record without an
+            integer ``epoch``.
+    """
+    lines = path.read_text().splitlines() if path.is_file() else []
+    pairs = []
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            record = json.loads(line)
+        except json.JSONDecodeError as err:
+            if number == len(lines):
+                break
+            raise DataError(f"{path}:{number}: not a JSON record ({err.msg})") from err
+        if not isinstance(record, dict) or not isinstance(record.get("epoch"), int):
+            raise DataError(f"{path}:{number}: a loss record needs an integer 'epoch'")
+        pairs.append((line, record))
+    return pairs
+
+
 class LossLog:
     """Per-iteration stats as JSON lines ``{"epoch", "iter", "Loss/total", ...}``, written by rank 0."""
 
@@ -155,33 +180,25 @@ class LossLog:
         self.enabled = enabled
 
     def keep_until(self, epoch: int) -> None:
-        """Drop the records of epochs after ``epoch`` (an interrupted epoch), and any partial last line."""
+        """Drop the records of epochs after ``epoch`` (an interrupted epoch), and a partial last line."""
         if not self.enabled:
             return
-        kept = [line for line in self._lines() if json.loads(line)["epoch"] <= epoch]
+        kept = [line for line, record in _parse_loss_lines(self.path) if record["epoch"] <= epoch]
         atomic_write_text(self.path, "".join(f"{line}\n" for line in kept))
 
     def append(self, record: dict[str, Any]) -> None:
+        """Append one record as a JSON line (a kill mid-write leaves a partial last line, which readers skip)."""
         if self.enabled:
             with self.path.open("a") as handle:
                 handle.write(json.dumps(record) + "\n")
 
-    def _lines(self) -> list[str]:
-        if not self.path.is_file():
-            return []
-        lines = []
-        for line in self.path.read_text().splitlines():
-            try:
-                json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            lines.append(line)
-        return lines
-
 
 def read_loss_log(path: str | Path) -> list[dict[str, Any]]:
-    """The records of a loss log written by :class:`LossLog`, in order."""
-    return [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+    """The records of a loss log written by :class:`LossLog`, in order (see :func:`_parse_loss_lines`)."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(f"{path}: no loss log there")
+    return [record for _, record in _parse_loss_lines(path)]
 
 
 class BaseTrainer:

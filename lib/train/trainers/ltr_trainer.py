@@ -192,6 +192,7 @@ class LTRTrainer(BaseTrainer):
 
 
 def format_stats(stats: dict[str, float]) -> str:
+    """``"name: value, ..."`` with 5 significant digits, for the log."""
     return ", ".join(f"{name}: {value:.5g}" for name, value in stats.items())
 
 
