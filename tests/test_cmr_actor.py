@@ -55,26 +55,55 @@ def test_weighted_response_by_hand() -> None:
     assert float(weighted_response(motion, weight)) == pytest.approx(0.75)
 
 
+def graded_outputs(batch: int = 2) -> dict[str, torch.Tensor]:
+    """Maps whose hinges are active: on the one-hot G of :func:`batch_data` (cell (8, 8)) s_f = 0.5,
+    s_b = (252 * 0.2 + 3 * 0.5) / 255, s~_f = 0.42 and s~_b = 0.46 (sample 1: s~_f = 0)."""
+    out = fake_outputs(batch)
+    out["motion_map"] = maps(batch, 16, 0.2)
+    out["motion_map"][:, :, 7:9, 7:9] = 0.5
+    out["motion_map_cf"] = maps(batch, 16, 0.46)
+    out["motion_map_cf"][:, :, 8, 8] = 0.42
+    out["motion_map_cf"][1:, :, 8, 8] = 0.0
+    return out
+
+
+S_B = (252 * 0.2 + 3 * 0.5) / 255
+
+
+def bce(r: float, y: float) -> float:
+    return -(y * math.log(r) + (1 - y) * math.log(1 - r))
+
+
+def sigmoid(x: float) -> float:
+    return 1 / (1 + math.exp(-x))
+
+
 def test_plugin_loss_terms_by_hand() -> None:
-    cfg = small_cfg()
-    actor = CMRTrackActor(torch.nn.Identity(), cfg)
-    out, data = fake_outputs(), batch_data()
+    actor = CMRTrackActor(torch.nn.Identity(), small_cfg())
+    out, data = graded_outputs(), batch_data()
     heatmap = actor.gt_heatmap(data)
+    assert float(heatmap[0, 0, 8, 8]) == 1.0 and float(heatmap[0].sum()) == 1.0  # the numbers below assume it
     terms, stats = actor.loss_terms(out, data, heatmap)
-    g = heatmap[0:1]
-    s_f = float((out["motion_map"][0:1] * g).sum() / g.sum())
-    s_b = float((out["motion_map"][0:1] * (1 - g)).sum() / (1 - g).sum())
-    s_f_cf = s_b_cf = 0.25
-    m, tau = 0.12, cfg.MODEL.CMR.TAU
-    assert float(terms["cf"][1]) == pytest.approx(max(0.0, m - s_f + s_f_cf), abs=1e-6)
-    assert float(terms["cf_bg"][1]) == pytest.approx(max(0.0, m - s_f + max(s_b, s_b_cf)), abs=1e-6)
-    y = 1 / (1 + math.exp(-(s_f - max(s_f_cf, s_b)) / tau))
-    r = 0.7
-    assert float(terms["rel"][1]) == pytest.approx(-(y * math.log(r) + (1 - y) * math.log(1 - r)), rel=1e-5)
+    assert float(terms["cf"][1]) == pytest.approx(0.12 - 0.5 + 0.42, abs=1e-6)  # 0.04
+    assert float(terms["cf_bg"][1]) == pytest.approx(0.12 - 0.5 + 0.46, abs=1e-6)  # s~_b is the larger background
+    y = sigmoid((0.5 - 0.42) / 0.05)  # s~_f beats s_b as the competitor: sigmoid(1.6) = 0.832
+    assert float(terms["rel"][1]) == pytest.approx(bce(0.7, y), rel=1e-6)
     torch.testing.assert_close(terms["fusion"][1], focal_loss(out["score_map"], heatmap))
     torch.testing.assert_close(terms["location"][1], focal_loss(out["score_map_app"], heatmap))
     torch.testing.assert_close(terms["motion"][1], focal_loss(out["motion_map"][0:1], heatmap[0:1]))
-    assert stats["Resp/s_f"] == pytest.approx(s_f, abs=1e-6)
+    assert stats["Resp/s_f"] == pytest.approx(0.5) and stats["Resp/s_b"] == pytest.approx(S_B)
+    assert stats["Resp/s_f_cf"] == pytest.approx(0.42)
+
+
+def test_samples_without_a_history_box_get_no_counterfactual_terms() -> None:
+    actor = CMRTrackActor(torch.nn.Identity(), small_cfg())
+    out = graded_outputs()
+    data = {**batch_data(), "positive": torch.tensor([True, True]), "history_valid": torch.tensor([True, False])}
+    terms, _ = actor.loss_terms(out, data, actor.gt_heatmap(data))
+    assert float(terms["cf"][1]) == pytest.approx(0.04, abs=1e-6)  # sample 0 only (sample 1 would add a 0)
+    assert float(terms["cf_bg"][1]) == pytest.approx((0.08 + 0.0) / 2, abs=1e-6)  # sample 1 against s_b only
+    y0, y1 = sigmoid((0.5 - 0.42) / 0.05), sigmoid((0.5 - S_B) / 0.05)
+    assert float(terms["rel"][1]) == pytest.approx((bce(0.7, y0) + bce(0.4, y1)) / 2, rel=1e-6)
 
 
 def test_margin_loss_vanishes_when_the_gap_exceeds_the_margin() -> None:
@@ -232,3 +261,32 @@ def test_tiny_config_trains_through_the_trainer(tmp_path: Path, monkeypatch: pyt
         changed = [k for k in initial if k.startswith(prefix) and initial[k].is_floating_point()
                    and not torch.equal(initial[k], state["net"][k])]
         assert changed, prefix
+
+
+def test_a_term_of_weight_zero_is_not_even_multiplied_in() -> None:
+    """A weight-0 term is left out of the sum, so a NaN in it (say a reliability head that diverged while switched
+    off) cannot reach the total; with weight 1 it does."""
+    for weight, finite in ((0, True), (1, False)):
+        actor = CMRTrackActor(torch.nn.Identity(), small_cfg(f"TRAIN.REL_WEIGHT={weight}"))
+        original = actor.motion_terms
+
+        def nan_rel(*args: object, original=original) -> tuple[dict, dict]:
+            terms, stats = original(*args)
+            return {**terms, "rel": (terms["rel"][0], torch.tensor(float("nan")))}, stats
+
+        actor.motion_terms = nan_rel
+        total, stats = actor.compute_losses(graded_outputs(), batch_data())
+        assert math.isfinite(float(total)) is finite and math.isnan(stats["Loss/rel"])
+
+
+def test_the_reliability_loss_trains_r_t_and_not_the_motion_maps() -> None:
+    """``y_r`` is a target: L_rel moves ``r_t`` only, not the maps that ``y_r`` is computed from."""
+    actor = CMRTrackActor(torch.nn.Identity(), small_cfg())
+    out, data = graded_outputs(), batch_data()
+    for key in ("motion_map", "motion_map_cf", "reliability"):
+        out[key] = out[key].clone().requires_grad_()
+    terms, _ = actor.loss_terms(out, data, actor.gt_heatmap(data))
+    *maps_grads, r_grad = torch.autograd.grad(
+        terms["rel"][1], [out["motion_map"], out["motion_map_cf"], out["reliability"]], allow_unused=True)
+    assert all(g is None or float(g.abs().sum()) == 0.0 for g in maps_grads)
+    assert float(r_grad.abs().sum()) > 0

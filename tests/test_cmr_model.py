@@ -13,6 +13,7 @@ from lib.models.cmr.fusion import ScoreFusion, logit, reliability_features, soft
 from lib.models.cmr.motion import DifferenceMap, MotionEvidenceEncoder, RawDifferenceMotion, resize_to_grid
 from lib.models.ostrack import build_ostrack
 from lib.registry import REPO_ROOT, get_script
+from lib.train.actors.cmrtrack import CMRTrackActor
 from lib.utils.errors import ConfigError
 from lib.utils.heatmap import generate_heatmap
 
@@ -221,6 +222,23 @@ def test_score_fusion_formula() -> None:
     assert float(out["score_map"].min()) > 0 and float(out["score_map"].max()) < 1
 
 
+def test_reliability_sees_the_statistics_at_its_temperature_without_a_gradient_to_the_maps() -> None:
+    torch.manual_seed(0)
+    fusion = ScoreFusion(beta=0.5, temperature=0.05).eval()
+    score = torch.rand(2, 1, 6, 6).clamp(0.01, 0.99).requires_grad_()
+    motion = torch.rand(2, 1, 6, 6).requires_grad_()
+    out = fusion(score, motion)
+    maps = torch.cat([score, motion], 1).detach()
+    with torch.no_grad():
+        expected = fusion.reliability(reliability_features(maps, logit(maps), 0.05))
+        at_one = fusion.reliability(reliability_features(maps, logit(maps), 1.0))
+    torch.testing.assert_close(out["reliability"], expected)
+    assert not torch.allclose(expected, at_one)  # so the temperature is not ignored
+    grads = torch.autograd.grad(out["reliability"].sum(), [score, motion], allow_unused=True, retain_graph=True)
+    assert all(g is None or float(g.abs().sum()) == 0.0 for g in grads)
+    assert float(torch.autograd.grad(out["score_map"].sum(), motion)[0].abs().sum()) > 0
+
+
 def test_fixed_reliability_is_one() -> None:
     out = ScoreFusion(beta=0.5, learned_reliability=False)(torch.rand(3, 1, 4, 4), torch.rand(3, 1, 4, 4))
     assert torch.equal(out["reliability"], torch.ones(3, 1))
@@ -279,6 +297,29 @@ def test_eraser_global_mean_fill_values() -> None:
         images, torch.tensor([[0.0, 0.0, 0.5, 0.5]]), torch.tensor([True]))
     torch.testing.assert_close(erased[0, 0, :4, :4], torch.full((4, 4), float(images[0, 0].mean())))
     torch.testing.assert_close(erased[0, 1, :4, :4], torch.full((4, 4), float(images[0, 1].mean())))
+
+
+def test_eraser_local_mean_fill_is_the_ring_mean_else_the_global_mean() -> None:
+    images = torch.full((1, 1, 16, 16), 5.0)
+    images[..., 4:12, 4:12] = 2.0  # the ring between the box (6..10) and the box doubled (4..12)
+    images[..., 6:10, 6:10] = 9.0  # the box
+    box = torch.tensor([[6 / 16, 6 / 16, 4 / 16, 4 / 16]])
+    erased = TargetEraser([0.0], [1.0], mode="local_mean")(images, box, torch.tensor([True]))
+    torch.testing.assert_close(erased[..., 6:10, 6:10], torch.full((1, 1, 4, 4), 2.0))
+    whole = TargetEraser([0.0], [1.0], mode="local_mean")(images, torch.tensor([[0.0, 0.0, 1.0, 1.0]]),
+                                                         torch.tensor([True]))  # no ring inside the crop
+    torch.testing.assert_close(whole, torch.full_like(images, float(images.mean())))
+
+
+def test_eraser_noise_fill_has_the_crops_mean_and_spread() -> None:
+    gen = torch.Generator().manual_seed(0)
+    images = 3.0 + 2.0 * torch.randn(1, 1, 128, 128, generator=gen)
+    box = torch.tensor([[0.0, 0.0, 0.75, 0.75]])
+    erased = TargetEraser([0.0], [1.0], mode="noise")(images, box, torch.tensor([True]), generator=gen)
+    fill = erased[..., :96, :96]
+    assert float(fill.mean()) == pytest.approx(float(images.mean()), abs=0.05)
+    assert float(fill.std()) == pytest.approx(float(images.std()), rel=0.05)
+    assert not torch.equal(fill, images[..., :96, :96])
 
 
 def test_eraser_zero_fill_is_black_in_pixel_space() -> None:
@@ -389,21 +430,23 @@ def test_token_modulation_changes_search_tokens_only() -> None:
 
 
 CF_OFF = {"MODEL.CMR.COUNTERFACTUAL": False, "TRAIN.CF_WEIGHT": 0.0, "TRAIN.CF_BG_WEIGHT": 0.0}
-ABLATIONS = {  # name: (every config value it changes, a check of the model it builds)
-    "no_counterfactual": (CF_OFF, lambda m: m.score_fusion.reliability is not None),
-    "no_token_modulation": ({"MODEL.CMR.TOKEN_MODULATION": False}, lambda m: m.alpha == 0.0),
+ABLATIONS = {  # name: (every config value it changes, a check of the model and training actor it builds)
+    "no_counterfactual": (CF_OFF, lambda m, a: a.eraser is None and m.score_fusion.reliability is not None),
+    "no_token_modulation": ({"MODEL.CMR.TOKEN_MODULATION": False}, lambda m, a: m.alpha == 0.0),
     "no_score_fusion": ({"MODEL.CMR.SCORE_FUSION": False, "TRAIN.FUSION_WEIGHT": 0.0, "TRAIN.REL_WEIGHT": 0.0},
-                        lambda m: m.score_fusion is None),
-    "no_reliability_supervision": ({"TRAIN.REL_WEIGHT": 0.0}, lambda m: m.score_fusion.reliability is not None),
+                        lambda m, a: m.score_fusion is None),
+    "no_reliability_supervision": ({"TRAIN.REL_WEIGHT": 0.0},
+                                   lambda m, a: m.score_fusion.reliability is not None and a.eraser is not None),
     "raw_difference": ({**CF_OFF, "MODEL.CMR.MOTION_SOURCE": "raw_difference", "MODEL.CMR.RELIABILITY": "fixed",
                         "TRAIN.MOTION_WEIGHT": 0.0, "TRAIN.REL_WEIGHT": 0.0},
-                       lambda m: isinstance(m.motion_encoder, RawDifferenceMotion) and m.score_fusion.reliability is None),
+                       lambda m, a: isinstance(m.motion_encoder, RawDifferenceMotion)
+                       and m.score_fusion.reliability is None and a.eraser is None),
     "supervised_motion": ({**CF_OFF, "MODEL.CMR.RELIABILITY": "fixed", "TRAIN.REL_WEIGHT": 0.0},
-                          lambda m: isinstance(m.motion_encoder, MotionEvidenceEncoder)
-                          and m.score_fusion.reliability is None),
+                          lambda m, a: isinstance(m.motion_encoder, MotionEvidenceEncoder)
+                          and m.score_fusion.reliability is None and a.eraser is None),
     "fusion_without_reliability": ({"MODEL.CMR.RELIABILITY": "fixed", "TRAIN.REL_WEIGHT": 0.0},
-                                   lambda m: m.score_fusion.reliability is None),
-    **{f"erase_{mode}": ({"MODEL.CMR.ERASE_MODE": mode}, lambda m: True)
+                                   lambda m, a: m.score_fusion.reliability is None and a.eraser is not None),
+    **{f"erase_{mode}": ({"MODEL.CMR.ERASE_MODE": mode}, lambda m, a, mode=mode: a.eraser.mode == mode)
        for mode in ("zero", "noise", "blur", "local_mean")},
 }
 
@@ -414,7 +457,8 @@ def test_ablation_configs_switch_what_they_claim_and_nothing_else(name: str) -> 
     cfg = CMR.load_config(f"ablations/{name}")
     ours, full = flatten(cfg.to_dict()), flatten(tiny_cfg().to_dict())
     assert {k: v for k, v in ours.items() if full[k] != v} == changes
-    assert check(CMR.build_model(cfg, training=False))
+    model = CMR.build_model(cfg, training=False)
+    assert check(model, CMRTrackActor(model, cfg))
 
 
 @pytest.mark.parametrize("config", ["vitb_256", "vit_tiny_synth"])

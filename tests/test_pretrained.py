@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -272,6 +273,31 @@ def test_trainer_objects_beside_the_weights_are_read_as_placeholders(tmp_path):
         torch.testing.assert_close(target(z, x)["pred_boxes"], source(z, x)["pred_boxes"])
     with pytest.raises(CheckpointError, match="refused.*Unsupported global: GLOBAL argparse.Namespace"):
         lp.safe_load(path)
+
+
+class _Payload:
+    """Unpickling it would create ``marker``: what a malicious checkpoint's object does with ``__reduce__``."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path.touch, (self.marker,))
+
+
+def test_code_that_a_pretrained_file_names_is_never_run(tmp_path):
+    """A function call in the pickle (not an object restored from its state) is refused even with placeholders."""
+    marker = tmp_path / "ran"
+    path = tmp_path / "mae_pretrain.pth"
+    torch.save({"net": tiny_model(seed=1).state_dict(), "args": _Payload(marker)}, path)
+    for opaque_objects in (True, False):
+        with pytest.raises(CheckpointError, match="mae_pretrain.pth: refused"):
+            lp.safe_load(path, opaque_objects=opaque_objects)
+    with pytest.raises(CheckpointError, match="refused"):
+        load_pretrained(tiny_model(seed=2), path, strict=True)
+    assert not marker.exists()
+    with pytest.raises(CheckpointError, match="checkpoint file not found"):
+        lp.safe_load(tmp_path / "none.pth")
 
 
 @pytest.mark.parametrize("depth", [1, 3])

@@ -125,6 +125,21 @@ def test_actor_losses_finite_and_box_losses_ignore_negatives() -> None:
     assert math.isfinite(negative_stats["Loss/location"])
 
 
+def test_box_losses_by_hand_with_the_ground_truth_clamped_to_the_crop() -> None:
+    actor = get_script("ostrack").actor_class()(torch.nn.Identity(), tiny_cfg())
+    pred = torch.tensor([[[0.5, 0.5, 0.2, 0.2]], [[0.95, 0.95, 0.1, 0.1]], [[0.1, 0.1, 0.1, 0.1]]])  # cxcywh
+    data = {"search_anno": torch.tensor([[0.45, 0.45, 0.2, 0.2], [0.9, 0.9, 0.2, 0.2], [0.0, 0.0, 0.5, 0.5]]),
+            "positive": torch.tensor([True, True, False])}  # xywh; the second sticks out of the crop
+    giou, l1, iou = actor.box_losses(pred, data)
+    # sample 0: corners 0.4..0.6 against 0.45..0.65: overlap 0.15^2, union 0.08 - 0.0225, hull 0.25^2
+    iou0 = 0.0225 / 0.0575
+    giou0 = iou0 - (0.0625 - 0.0575) / 0.0625
+    # sample 1: the ground truth clamped to 0.9..1.0 is exactly the prediction
+    assert float(iou) == pytest.approx((iou0 + 1.0) / 2, abs=1e-6)
+    assert float(giou) == pytest.approx(((1 - giou0) + 0.0) / 2, abs=1e-6)
+    assert float(l1) == pytest.approx((4 * 0.05 + 0.0) / 8, abs=1e-6)
+
+
 def test_loss_decreases_on_a_fixed_batch() -> None:
     cfg = tiny_cfg("TRAIN.LR=0.002")
     torch.manual_seed(0)
@@ -238,6 +253,27 @@ def test_checkpoints_hold_plain_values(uninterrupted: TrainSettings) -> None:
     assert set(state["stats"]) == {"train", "val"} and math.isfinite(state["stats"]["val"]["Loss/total"])
     assert {"optimizer", "scheduler", "net"} <= set(state)
     assert uninterrupted.log_file.is_file() and "epoch 2 val" in uninterrupted.log_file.read_text()
+
+
+def test_a_checkpoint_write_that_fails_midway_leaves_the_previous_file_whole(data_root: Path, tmp_path: Path,
+                                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    trainer = make_trainer(tiny_cfg(), data_root, tmp_path, 0)
+    trainer.epoch = 1
+    path = trainer.save_checkpoint()
+    before = path.read_bytes()
+
+    def dies_midway(obj: object, handle) -> None:
+        handle.write(b"half a checkpoint")
+        raise OSError("disk full")
+
+    monkeypatch.setattr("lib.utils.io.torch.save", dies_midway)
+    with pytest.raises(OSError, match="disk full"):
+        trainer.save_checkpoint()
+    trainer.epoch = 2
+    with pytest.raises(OSError, match="disk full"):
+        trainer.save_checkpoint()
+    assert sorted(p.name for p in path.parent.iterdir()) == ["OSTrack_ep0001.pth.tar"]  # no .tmp, no ep0002
+    assert path.read_bytes() == before
 
 
 def test_resume_gives_identical_losses(uninterrupted: TrainSettings, data_root: Path, tmp_path: Path) -> None:
