@@ -165,16 +165,19 @@ def official_reference(entries: list[list[float]], exist: list[int], rects: list
     boxes = [list(p) if len(p) == 4 else [0.0] * 4 for p in entries]
     gts = [list(g) if len(g) == 4 else [0.0] * 4 for g in rects]
     boxes[0] = gts[0]
-    ious, errs = [], []
+    ious, errs, norm_errs = [], [], []
     for b, g in zip(boxes, gts):
         valid = all(v > 0 for v in g)
         ious.append(scalar_iou(b, g) if valid else -1.0)
         cb = (b[0] + (b[2] - 1) / 2, b[1] + (b[3] - 1) / 2)
         cg = (g[0] + (g[2] - 1) / 2, g[1] + (g[3] - 1) / 2)
         errs.append(math.hypot(cb[0] - cg[0], cb[1] - cg[1]) if valid else -1.0)
+        norm = math.hypot((cb[0] - cg[0]) / max(g[2], 1.0), (cb[1] - cg[1]) / max(g[3], 1.0))
+        norm_errs.append(norm if valid else -1.0)
     succ = [sum(i > t for i in ious) / len(ious) for t in np.linspace(0, 1, 21)]
     prec = [sum(e <= t for e in errs) / len(errs) for t in range(51)]
-    return float(np.mean(sa)), succ, prec
+    norm_prec = [sum(e <= t / 100 for e in norm_errs) / len(norm_errs) for t in range(51)]
+    return float(np.mean(sa)), succ, prec, norm_prec
 
 
 def scalar_iou(a: list[float], b: list[float]) -> float:
@@ -195,10 +198,17 @@ def test_matches_frame_by_frame_reference_on_random_sequence():
                else rng.uniform(1, 40, 4).round(1).tolist() for r in rects]
     boxes, present = pred_of(entries)
     scores = score_sequence(boxes, present, labels_of(exist, rects))
-    sa, succ, prec = official_reference(entries, exist, rects)
+    sa, succ, prec, norm_prec = official_reference(entries, exist, rects)
     assert scores.sa == pytest.approx(sa)
     np.testing.assert_allclose(scores.success, succ)
     np.testing.assert_allclose(scores.precision, prec)
+    np.testing.assert_allclose(scores.norm_precision, norm_prec)
+    assert 0.0 < scores.p_norm < 1.0 and 0.0 < scores.p < 1.0  # the thresholds at index 20 are in play
+
+
+def test_state_accuracy_is_nan_when_every_frame_is_skipped():
+    """Frames where the target exists but has no box are skipped; with nothing left SA is undefined, not 0."""
+    assert math.isnan(score_sequence(*pred_of([[], []]), labels_of([1, 1], [[], []])).sa)
 
 
 # ---------------------------------------------------------------- result files
@@ -322,6 +332,18 @@ def test_summary_is_mean_of_sequence_curves():
     summary = summarize(scores)
     np.testing.assert_allclose(summary.success, np.mean([s.success for s in scores], axis=0))
     assert summary.auc == pytest.approx(np.mean([s.auc for s in scores]))
+
+
+def test_summary_weighs_sequences_not_frames():
+    """Overall scores are means of per-sequence scores (the toolkit's rule), so a long sequence counts once."""
+    long_good = score_sequence(*pred_of([GT] * 9), labels_of([1] * 9, [GT] * 9))
+    short_lost = score_sequence(*pred_of([GT, [300.0, 300.0, 10.0, 10.0]]), labels_of([1, 1], [GT, GT]))
+    assert (long_good.sa, short_lost.sa) == (1.0, 0.5)
+    summary = summarize([long_good, short_lost])
+    assert summary.sa == pytest.approx(0.75)  # pooled over the 11 frames it would be 10 / 11
+    np.testing.assert_allclose(summary.precision, (long_good.precision + short_lost.precision) / 2)
+    np.testing.assert_allclose(summary.norm_precision, (long_good.norm_precision + short_lost.norm_precision) / 2)
+    assert summary.p == pytest.approx(0.75) and summary.p_norm == pytest.approx(0.75)
 
 
 def test_missing_prediction_refused_or_left_out():

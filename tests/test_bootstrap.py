@@ -52,11 +52,12 @@ def test_the_sequence_interval_has_the_width_of_the_standard_error_and_is_determ
     assert paired_bootstrap(diffs, resamples=4000, rng_seed=2).sequences != result.sequences
 
 
-@pytest.mark.parametrize("diffs, resamples, level", [
-    (np.zeros(5), 100, 0.95), (np.zeros((2, 1)), 100, 0.95), (np.array([[0.0, np.nan]]), 100, 0.95),
-    (np.zeros((1, 4)), 0, 0.95), (np.zeros((1, 4)), 100, 1.0)])
-def test_bad_input_is_refused(diffs: np.ndarray, resamples: int, level: float) -> None:
-    with pytest.raises(ValueError):
+@pytest.mark.parametrize("diffs, resamples, level, message", [
+    (np.zeros(5), 100, 0.95, "differences must be"), (np.zeros((2, 1)), 100, 0.95, "differences must be"),
+    (np.array([[0.0, np.nan]]), 100, 0.95, "differences must be"),
+    (np.zeros((1, 4)), 0, 0.95, "need resamples >= 1"), (np.zeros((1, 4)), 100, 1.0, "0 < level < 1")])
+def test_bad_input_is_refused(diffs: np.ndarray, resamples: int, level: float, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
         paired_bootstrap(diffs, resamples=resamples, level=level)
 
 

@@ -225,7 +225,9 @@ def test_same_seed_same_batches_any_worker_count(tiny_antiuav: Path) -> None:
     for epoch in (0, 1):
         train0.set_epoch(epoch)
         train2.set_epoch(epoch)
-        for a, b in zip(train0, train2):
+        batches0, batches2 = list(train0), list(train2)
+        assert len(batches0) == len(batches2) == 16 // 4
+        for a, b in zip(batches0, batches2):
             assert_same(a, b)
     train0.set_epoch(0)
     first = next(iter(train0))

@@ -179,8 +179,9 @@ def test_drop_path_only_when_training():
 
 
 def test_deterministic_under_seed():
-    a, b = tiny_model(seed=3).state_dict(), tiny_model(seed=3).state_dict()
+    a, b, other = (tiny_model(seed=k).state_dict() for k in (3, 3, 4))
     assert all(torch.equal(a[k], b[k]) for k in a)
+    assert any(not torch.equal(a[k], other[k]) for k in a)  # the seed is what sets them
 
 
 def test_unknown_backbone_type_names_key():

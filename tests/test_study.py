@@ -331,6 +331,8 @@ def test_a_decoding_rule_tracks_its_checkpoint_once_per_split(study_env: Path, m
         if epoch == chosen:  # the study's own test and held-out passes, read again
             assert {key: scored["rules"][name]["test"][key] for key in scored["test"]} == scored["test"]
             assert scored["rules"][name]["holdout"]["auc"] == scored["holdout"]["auc"]
+        else:  # tracked afresh (run ids 74 / 75 or 76 / 77 above)
+            assert [scored["rules"][name][split]["sequences"] for split in ("test", "holdout")] == [1, 2]
     assert [scored["rules"]["no_window"][split]["sequences"] for split in ("val", "test", "holdout")] == [1, 1, 2]
     assert [len(scored["rules"]["no_window"][split]["sequence_auc"]) for split in ("val", "test", "holdout")] == \
         [1, 1, 2]

@@ -268,7 +268,8 @@ def test_bf16_casts_network_inputs_and_tracks(tiny_antiuav: Path, checkpoint: Pa
 
 def test_checkpoint_of_another_architecture_is_refused(checkpoint: Path, tmp_path: Path) -> None:
     params = parameters(CONFIG, cfg_options=["MODEL.BACKBONE.DEPTH=2"], checkpoint=checkpoint, device="cpu")
-    with pytest.raises(CheckpointError):
+    with pytest.raises(CheckpointError, match=r"OSTrack_ep0010\.pth\.tar: the encoder does not match.*block tensors "
+                                              r"the model lacks.*another depth"):
         Tracker(params, "antiuav410_test", save_dir=tmp_path).create_tracker()
 
 

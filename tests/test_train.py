@@ -288,6 +288,13 @@ def test_resume_gives_identical_losses(uninterrupted: TrainSettings, data_root: 
     got = [(r["epoch"], r["iter"], r["Loss/total"]) for r in read_loss_log(resumed.settings.loss_file)]
     assert len(expected) == 6 and got == expected
     assert resumed.epoch == 2
+    ours, theirs = safe_load(resumed.settings.checkpoint_path(2)), safe_load(uninterrupted.checkpoint_path(2))
+    assert ours["net"].keys() == theirs["net"].keys()
+    assert all(torch.equal(ours["net"][k], theirs["net"][k]) for k in ours["net"])  # the last step included
+    moments = [(a[name], b[name]) for a, b in zip(ours["optimizer"]["state"].values(),
+                                                  theirs["optimizer"]["state"].values()) for name in a]
+    assert moments and all(torch.equal(x, y) if torch.is_tensor(x) else x == y for x, y in moments)
+    assert ours["stats"] == theirs["stats"]
 
 
 def test_a_partial_last_loss_line_is_dropped_and_a_broken_middle_one_named(tmp_path: Path) -> None:
@@ -322,6 +329,11 @@ def test_truncated_newest_checkpoint_is_skipped(uninterrupted: TrainSettings, da
     with caplog.at_level(logging.WARNING, logger="lib.train"):
         assert trainer.load_latest_checkpoint() == 1
     assert "OSTrack_ep0002.pth.tar" in caplog.text and "truncated or corrupt" in caplog.text
+    torch.save({"net": safe_load(uninterrupted.checkpoint_path(2))["net"]}, folder / "OSTrack_ep0003.pth.tar")
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="lib.train"):
+        assert trainer.load_latest_checkpoint() == 1  # weights alone (a pretrained export) are not resumed from
+    assert "OSTrack_ep0003.pth.tar: not a training checkpoint (missing " in caplog.text and "optimizer" in caplog.text
 
 
 def test_checkpoint_of_another_architecture_is_refused(uninterrupted: TrainSettings, data_root: Path,
