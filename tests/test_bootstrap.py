@@ -10,10 +10,9 @@ import numpy as np
 import pytest
 
 from conftest import assert_refused_in_one_line, write_fake_results, write_tiny_dataset
-from lib.study import records
 from lib.study.bootstrap import (best_of_two, bootstrap_table, oracle_table, paired_differences, paired_sequence_aucs,
                                  parse_attribute)
-from lib.study.records import DECODING_RULES, Budget, record_path
+from lib.study.records import DECODING_RULES, RESULTS_DIR_VARIABLE, Budget, record_path
 from lib.study.reproduce import results_folder, store_sequence_aucs
 from lib.study.studies import get_study
 from lib.test.analysis.bootstrap import paired_bootstrap
@@ -68,7 +67,7 @@ def study_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict:
     scored for seed 0, and their result folders on a 3-sequence test split and a 4-sequence held-out set:
     OSTrack's boxes are exact, CMRTrack's shifted by 2 px (seed 0) and 4 px (seed 1), by 6 px for the rule, by
     twice as much on the held-out set, three times on the held-out set's invert-crossover copy (the same folder)."""
-    monkeypatch.setattr(records, "RESULTS_DIR", tmp_path / "results")
+    monkeypatch.setenv(RESULTS_DIR_VARIABLE, str(tmp_path / "results"))
     root = write_tiny_dataset(tmp_path / "synth_ir", {"test": 3}, num_frames=10)
     holdout = write_tiny_dataset(tmp_path / "holdout", {"test": 4}, num_frames=10)
     sequences = get_dataset("synth_ir_test", root=root)

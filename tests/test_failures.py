@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 
 from conftest import assert_refused_in_one_line, write_fake_results
-from lib.study import records
 from lib.study.failures import benchmark_conditions, row_condition_counts, tracked_search_factor
-from lib.study.records import Budget, record_path
+from lib.study.records import RESULTS_DIR_VARIABLE, Budget, record_path
 from lib.study.reproduce import results_folder
 from lib.study.studies import get_study
 from lib.synthetic import FrameRange, generate_dataset, simulate_sequence
@@ -132,14 +131,14 @@ def test_the_simulation_follows_the_crossover_model_of_the_config(tmp_path: Path
 
 def test_a_rows_counts_sum_over_its_recorded_runs(synth_pair: Path, tmp_path: Path,
                                                   monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(records, "RESULTS_DIR", tmp_path / "results")
+    monkeypatch.setenv(RESULTS_DIR_VARIABLE, str(tmp_path / "results"))
     variant = get_study("search_factor")[0]
     assert tracked_search_factor(variant) == 6.0 and tracked_search_factor(get_study("main")[0]) == 4.0
     sequences = get_dataset("synth_ir_test", root=synth_pair)
     out = tmp_path / "out"
     for seed, shift in ((0, 0.0), (1, 400.0)):  # exact boxes, and boxes far to the right
         record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(Budget()),
-                  "chosen_epoch": 12, "test": {}}
+                  "chosen_epoch": 12, "val_auc": {"12": 40.0}, "test": {"auc": 40.0}}
         write_fake_results(results_folder(variant, record, out, None, "test"), sequences, shift)
         record_path(variant, seed).parent.mkdir(parents=True, exist_ok=True)
         record_path(variant, seed).write_text(json.dumps(record))

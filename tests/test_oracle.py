@@ -12,10 +12,9 @@ import torch
 from conftest import assert_refused_in_one_line, write_fake_results
 from lib.registry import get_script
 from lib.study import oracle as study_oracle
-from lib.study import records
 from lib.study.failures import benchmark_conditions
 from lib.study.oracle import ORACLE_RUN_IDS, oracle_conditions, oracle_folder, oracle_table, shown_frames
-from lib.study.records import Budget, record_path
+from lib.study.records import RESULTS_DIR_VARIABLE, Budget, record_path
 from lib.study.reproduce import results_folder, score_results, study_run
 from lib.study.studies import get_study
 from lib.test.analysis.failures import FrameConditions
@@ -93,7 +92,7 @@ def test_the_tracker_hands_the_network_the_label_gaussian_in_shown_frames_only(t
 
 def test_a_rows_table_tracks_each_mode_once_beside_the_records_own_auc(synth_pair: Path, tmp_path: Path,
                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(records, "RESULTS_DIR", tmp_path / "results")
+    monkeypatch.setenv(RESULTS_DIR_VARIABLE, str(tmp_path / "results"))
     variant = next(v for v in get_study("search_factor") if v.name == "cmrtrack_fbn_cg_sf6")
     out, budget = tmp_path / "out", Budget()
     run = study_run(variant, 0, budget, out)
@@ -102,7 +101,7 @@ def test_a_rows_table_tracks_each_mode_once_beside_the_records_own_auc(synth_pai
     run.checkpoint(12).parent.mkdir(parents=True)
     torch.save({"net": network.state_dict()}, run.checkpoint(12))
     record = {"variant": dataclasses.asdict(variant), "seed": 0, "budget": dataclasses.asdict(budget),
-              "chosen_epoch": 12, "test": {"auc": 41.5, "p": 52.0}}
+              "chosen_epoch": 12, "val_auc": {"12": 40.0}, "test": {"auc": 41.5, "p": 52.0}}
     record_path(variant, 0).parent.mkdir(parents=True)
     record_path(variant, 0).write_text(json.dumps(record))
     table = oracle_table(variant, budget, [0], "test", synth_pair, out, ["oracle", "visible"])

@@ -14,7 +14,7 @@ from conftest import write_tiny_dataset
 from lib.registry import REPO_ROOT, get_script
 from lib.study import records, reproduce, studies, tables
 from lib.study.pipeline import RUN_DATA_FILE, Run, ensure_benchmark, train
-from lib.study.records import DECODING_RULES, Budget, load_records, parse_seeds, record_path
+from lib.study.records import DECODING_RULES, RESULTS_DIR_VARIABLE, Budget, load_records, parse_seeds, record_path
 from lib.study.reproduce import complete_run, execute_run, run_study, score_holdout, score_rule
 from lib.study.studies import STUDIES, get_study
 from lib.study.tables import rules_table, seed_agreement, study_table, val_curve_figure
@@ -27,7 +27,7 @@ from lib.utils.machine import cpu_description
 def study_env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     write_tiny_dataset(tmp_path / "data" / "synth_ir", {"train": 2, "val": 1, "test": 1}, num_frames=10)
     monkeypatch.setenv("CMRTRACK_DATA_DIR", str(tmp_path / "data"))
-    monkeypatch.setattr(records, "RESULTS_DIR", tmp_path / "results")
+    monkeypatch.setenv(RESULTS_DIR_VARIABLE, str(tmp_path / "results"))
     return tmp_path
 
 
@@ -41,7 +41,7 @@ def test_a_run_has_one_colour_in_both_panels_of_the_val_curve_figure(study_env: 
     for variant, seed, rules in ((baseline, 0, {}), (baseline, 1, {}), (full, 0, {"large_val": large}),
                                  (full, 1, {"large_val": large})):
         record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(TINY),
-                  "val_auc": {"1": 40.0, "2": 45.0}, "rules": rules}
+                  "val_auc": {"1": 40.0, "2": 45.0}, "chosen_epoch": 2, "test": {"auc": 50.0}, "rules": rules}
         path = record_path(variant, seed, TINY)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(record))

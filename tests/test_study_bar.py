@@ -10,10 +10,9 @@ from pathlib import Path
 import pytest
 
 from lib.registry import REPO_ROOT
-from lib.study import records as run_records
 from lib.study.bar import BarCheck, Plateau, bar_table, budget_table, check_bar, paired_gap, plateau_gain
 from lib.study.cli import parse_budget
-from lib.study.records import DECODING_RULES, Budget, parse_rules, record_path
+from lib.study.records import DECODING_RULES, RESULTS_DIR_VARIABLE, Budget, parse_rules, record_path
 from lib.study.studies import BAR_ROWS, Variant
 from lib.study.tables import PairedGap, signed_points
 from lib.utils.errors import ConfigError
@@ -75,7 +74,7 @@ def _write(variant: Variant, seed: int, test: float, holdout: float, val_auc: di
 def records(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     """Factor-4 rows, three seeds: baseline 60 + seed test / 50 held-out, no_counterfactual +2 / +1, CMRTrack
     +6 / +3; the baseline's val curves flat; ``last_epoch`` scored for seeds 0 and 1 only, CMRTrack 7 ahead."""
-    monkeypatch.setattr(run_records, "RESULTS_DIR", tmp_path / "results")
+    monkeypatch.setenv(RESULTS_DIR_VARIABLE, str(tmp_path / "results"))
     baseline, ablation, full = ROWS
     for seed in range(3):
         for variant, gain, held_out, rule_gain in ((baseline, 0.0, 0.0, 0.0), (ablation, 2.0, 1.0, 1.0),

@@ -3,12 +3,13 @@
 ``docs/results/runs/<variant>__seed<k><budget suffix>.json`` that lib/study/reproduce.py writes and
 lib/study/tables.py, bar.py and bootstrap.py read.
 
-:data:`RESULTS_DIR` is read when a record path is made, so that tests (and the worker processes of a parallel study)
-can point it elsewhere.
+:func:`results_dir` is ``docs/results``, or the folder that the environment variable ``CMRTRACK_RESULTS_DIR``
+names (tests point it elsewhere; the worker processes of a parallel study inherit it).
 """
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal, Sequence
@@ -18,7 +19,12 @@ from lib.study.studies import Variant
 from lib.synthetic.target import DEFAULT_CROSSOVER
 from lib.utils.errors import ConfigError, DataError
 
-RESULTS_DIR = REPO_ROOT / "docs" / "results"
+RESULTS_DIR_VARIABLE = "CMRTRACK_RESULTS_DIR"
+
+
+def results_dir() -> Path:
+    """The folder of the study's tables and of ``runs/``, the run records (see the module docstring)."""
+    return Path(os.environ.get(RESULTS_DIR_VARIABLE) or REPO_ROOT / "docs" / "results")
 SEQUENCE_AUC = "sequence_auc"  # the key of a split's per-sequence AUCs in a record (lib.study.reproduce.score_results)
 AUC_DECIMALS = 9  # AUCs and their means are compared rounded to this many decimals: equal sums in another order tie
 HOLDOUT_RUN_ID = 60  # results of the held-out set go to <config>_060/ beside the val passes' <config>_<epoch>/
@@ -133,7 +139,7 @@ def large_val_curve(record: dict[str, Any]) -> dict[str, float] | None:
 
 def record_path(variant: Variant, seed: int, budget: Budget = Budget()) -> Path:
     """``docs/results/runs/<variant>__seed<k><budget suffix>.json``, the record of one run."""
-    return RESULTS_DIR / "runs" / f"{variant.name}__seed{seed}{budget.suffix}.json"
+    return results_dir() / "runs" / f"{variant.name}__seed{seed}{budget.suffix}.json"
 
 
 def rule_epoch(record: dict[str, Any], rule: DecodingRule | None, scored: dict[str, Any]) -> int | None:
@@ -195,7 +201,7 @@ def load_records(variant: Variant, budget: Budget = Budget()) -> list[dict[str, 
         DataError: a record of the variant is unreadable (see :func:`read_record`).
     """
     records = []
-    for path in sorted((RESULTS_DIR / "runs").glob(f"{variant.name}__seed*.json")):
+    for path in sorted((results_dir() / "runs").glob(f"{variant.name}__seed*.json")):
         record = read_record(path)
         if _same_settings(record, variant, budget):
             records.append(record)

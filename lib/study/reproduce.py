@@ -29,7 +29,6 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
-from lib.study import records as run_records
 from lib.study.pipeline import Run, load_split, track, train
 from lib.study.records import (AUC_DECIMALS, DECODING_RULES, HOLDOUT_RUN_IDS, LARGE_VAL_RUN_ID, LAST_EPOCH_RUN_ID,
                                SEQUENCE_AUC, SPLIT_NAMES, Budget, DecodingRule, HoldoutSplit, ScoredSplit,
@@ -367,11 +366,11 @@ def job_threads(jobs: int) -> int:
     return max(1, (os.cpu_count() or 1) // jobs)
 
 
-def _start_job(torch_threads: int, results_dir: Path) -> None:
-    """Initialise a worker process of :func:`_complete_in_parallel`: its thread count, logging and records folder."""
+def _start_job(torch_threads: int) -> None:
+    """Initialise a worker process of :func:`_complete_in_parallel`: its thread count and logging (the records
+    folder reaches it through the environment, :func:`lib.study.records.results_dir`)."""
     torch.set_num_threads(torch_threads)
     logging.basicConfig(level=logging.INFO, format=WORKER_LOG_FORMAT)
-    run_records.RESULTS_DIR = results_dir
 
 
 def _complete_in_parallel(runs: list[tuple[Variant, int]], jobs: int, arguments: dict[str, Any]) -> None:
@@ -380,7 +379,7 @@ def _complete_in_parallel(runs: list[tuple[Variant, int]], jobs: int, arguments:
     those in progress (they resume anyway) and is raised."""
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(jobs, mp_context=context, initializer=_start_job,
-                             initargs=(job_threads(jobs), run_records.RESULTS_DIR)) as pool:
+                             initargs=(job_threads(jobs),)) as pool:
         futures = [pool.submit(complete_run, variant, seed, **arguments) for variant, seed in runs]
         for future in as_completed(futures):
             error = future.exception()

@@ -253,10 +253,11 @@ def write_tables(study: str, budget: Budget = Budget()) -> Path:
                   "mean val AUC over its seeds is marked as chosen on val (a tie keeps the default; another "
                   "checkpoint's val AUC is never above the chosen one's, so `last_epoch` and `large_val` are "
                   "references, not candidates).", "", rules, ""]
-    path = run_records.RESULTS_DIR / f"{name}.md"
+    folder = run_records.results_dir()
+    path = folder / f"{name}.md"
     atomic_write_text(path, "\n".join(lines))
-    save_figure(val_curve_figure(study, budget), run_records.RESULTS_DIR / f"{name}_val_auc.png")
-    sync_table_copy(run_records.RESULTS_DIR.parent / "results.md", name, [table, "", runs_line])
+    save_figure(val_curve_figure(study, budget), folder / f"{name}_val_auc.png")
+    sync_table_copy(folder.parent / "results.md", name, [table, "", runs_line])
     return path
 
 
