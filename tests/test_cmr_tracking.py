@@ -12,7 +12,7 @@ from lib.registry import get_script
 from lib.test.evaluation.datasets import get_dataset
 from lib.test.tracker.cmrtrack import pixel_difference
 from lib.test.tracker.data_utils import Preprocessor
-from lib.utils.crop import crop_image
+from lib.utils.crop import CropWindow, crop_image
 from lib.utils.errors import ConfigError
 
 CMR = get_script("cmrtrack")
@@ -162,6 +162,23 @@ def test_window_on_appearance_leaves_the_motion_correction_unwindowed() -> None:
     assert appearance.windowed_score(out)[..., 2, 3] > final.windowed_score(out)[..., 2, 3]
     unchanged = {"score_map": s_app, "score_map_app": s_app}  # no correction: both rules agree
     torch.testing.assert_close(appearance.windowed_score(unchanged), final.windowed_score(unchanged))
+
+
+def test_each_window_rule_decodes_the_box_at_the_peak_of_its_own_map() -> None:
+    """A strong motion correction far from the window's centre wins with ``appearance`` (the correction is not
+    windowed) and loses with ``final``; the box is read at that rule's peak cell (offsets 0, size 0.1 of the crop)."""
+    s_app = torch.full((1, 1, 16, 16), 0.1)
+    s_app[..., 8, 8] = 0.5
+    s_final = s_app.clone()
+    s_final[..., 2, 3] += 0.6
+    out = {"score_map": s_final, "score_map_app": s_app, "size_map": torch.full((1, 2, 16, 16), 0.1),
+           "offset_map": torch.zeros(1, 2, 16, 16)}
+    window = CropWindow(x0=100.0, y0=50.0, side=64.0, out_size=128)
+    for rule, (row, col) in (("final", (8, 8)), ("appearance", (2, 3))):
+        tracker, _, _ = make_tracker(f"TEST.WINDOW_ON={rule}")
+        box, _ = tracker.decode(out, window)
+        cx, cy = 100.0 + col / 16 * 64.0, 50.0 + row / 16 * 64.0  # the cell's point in image pixels
+        np.testing.assert_allclose(box, [cx - 3.2, cy - 3.2, 6.4, 6.4], atol=1e-4)
 
 
 def test_window_on_appearance_tracks_and_decodes_its_own_map(tiny_antiuav: Path) -> None:

@@ -8,6 +8,7 @@ import torch
 from torch import nn
 
 from conftest import ROOT
+from lib.registry import get_script
 
 sys.path.insert(0, str(ROOT / "tracking"))
 from profile_model import count_macs, count_parameters  # noqa: E402
@@ -46,7 +47,9 @@ def test_command_reports_parameters_macs_and_latency() -> None:
                           capture_output=True, text=True, timeout=120, check=False, cwd=ROOT)
     assert done.returncode == 0, done.stderr[-2000:]
     lines = done.stdout.splitlines()
-    assert any(line.startswith("parameters: ") for line in lines)
+    spec = get_script("cmrtrack")
+    model = spec.build_model(spec.load_config("vit_tiny_synth"), training=False)
+    assert f"parameters: {count_parameters(model) / 1e6:.2f} M" in lines
     assert any(line.startswith("MACs, all operations") for line in lines)
     assert any(line.startswith("MACs, conv/linear layers only") for line in lines)
     assert any(line.startswith("latency fp32: ") for line in lines)
