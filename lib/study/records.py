@@ -19,12 +19,7 @@ from lib.study.studies import Variant
 from lib.synthetic.target import DEFAULT_CROSSOVER
 from lib.utils.errors import ConfigError, DataError
 
-RESULTS_DIR_VARIABLE = "CMRTRACK_RESULTS_DIR"
-
-
-def results_dir() -> Path:
-    """The folder of the study's tables and of ``runs/``, the run records (see the module docstring)."""
-    return Path(os.environ.get(RESULTS_DIR_VARIABLE) or REPO_ROOT / "docs" / "results")
+RESULTS_DIR_VARIABLE = "CMRTRACK_RESULTS_DIR"  # see the module docstring
 SEQUENCE_AUC = "sequence_auc"  # the key of a split's per-sequence AUCs in a record (lib.study.reproduce.score_results)
 AUC_DECIMALS = 9  # AUCs and their means are compared rounded to this many decimals: equal sums in another order tie
 HOLDOUT_RUN_ID = 60  # results of the held-out set go to <config>_060/ beside the val passes' <config>_<epoch>/
@@ -129,6 +124,11 @@ def parse_rules(text: str, allow_default: bool = True) -> list[DecodingRule | No
             raise ConfigError(f"--rules: unknown rule {name!r} (known: {', '.join(known)})")
         rules.append(None if name == "default" else DECODING_RULES[name])
     return rules
+
+
+def results_dir() -> Path:
+    """The folder of the study's tables and of ``runs/``, the run records (see the module docstring)."""
+    return Path(os.environ.get(RESULTS_DIR_VARIABLE) or REPO_ROOT / "docs" / "results")
 
 
 def large_val_curve(record: dict[str, Any]) -> dict[str, float] | None:

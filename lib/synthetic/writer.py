@@ -4,12 +4,12 @@
 ``<out>/<split>/att/<seq>.txt``. A sequence is rendered into a hidden temporary folder (``.tmp-<seq>``, ignored by
 :func:`lib.utils.antiuav_io.list_sequences`), its attribute file is written atomically, and the folder is renamed
 into place last (a sequence it replaces is first renamed aside to ``.old-<seq>``, then removed): a sequence folder
-that exists is complete. On a rerun, complete sequences are kept and anything
-else is regenerated; every sequence depends only on (seed, split, index, frames, crossover model), so the result
-is byte-identical. Temporary folders left by an interrupted run are removed, and until a run completes, the
-marker ``<out>/.generating`` makes every reader refuse the folder. ``<out>/synth_config.json`` records the
-arguments (the crossover model only when it is not the default ``fade``); a rerun with another seed, frame range
-or crossover model is refused, and so is an ``--out`` that is neither empty nor a benchmark.
+that exists is complete. On a rerun, complete sequences are kept and anything else is regenerated; every sequence
+depends only on (seed, split, index, frames, crossover model), so the result is byte-identical. Temporary and
+set-aside folders left by an interrupted run are removed, and until a run completes, the marker
+``<out>/.generating`` makes every reader refuse the folder. ``<out>/synth_config.json`` records the arguments (the
+crossover model only when it is not the default ``fade``); a rerun with another seed, frame range or crossover
+model is refused, and so is an ``--out`` that is neither empty nor a benchmark.
 """
 from __future__ import annotations
 

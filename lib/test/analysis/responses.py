@@ -79,7 +79,7 @@ def collect_responses(sequence: Sequence, tracker: BaseTracker, frames: list[int
 
     Raises:
         ConfigError: a frame number outside the sequence, or at or before the initialisation frame; a tracker
-            whose network returns none of the maps (the baseline's).
+            whose network does not return every map of :data:`MAPS` (the baseline's).
     """
     start = first_labelled_frame(sequence.labels, sequence.name)
     bad = [f for f in frames if not start + 1 < f <= sequence.num_frames]
