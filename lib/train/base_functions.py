@@ -9,15 +9,14 @@ from __future__ import annotations
 
 from typing import Any
 
-from lib.train.admin.environment import SPLITS, EnvSettings, env_settings
+from lib.train.admin.environment import SPLIT_FAMILIES, SPLITS, EnvSettings, env_settings
 from lib.train.data.loader import EpochSampler, LTRLoader
 from lib.train.data.processing import TrackingProcessing
 from lib.train.data.sampler import SamplingSettings, TrackingSampler
 from lib.train.dataset.antiuav410 import AntiUAV410
 from lib.utils.errors import ConfigError
 
-TRAIN_FAMILIES = ("antiuav410", "synth_ir")
-DATASET_NAMES = tuple(f"{family.upper()}_{split}" for family in TRAIN_FAMILIES for split in SPLITS)
+DATASET_NAMES = tuple(f"{family.upper()}_{split}" for family in SPLIT_FAMILIES for split in SPLITS)
 
 
 def names2datasets(name_list: list[str], settings: EnvSettings | None = None,

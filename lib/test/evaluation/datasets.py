@@ -17,7 +17,7 @@ from typing import Iterator
 import cv2
 import numpy as np
 
-from lib.train.admin.environment import SPLITS, env_settings
+from lib.train.admin.environment import SPLIT_FAMILIES, SPLITS, env_settings
 from lib.utils.antiuav_io import (SequenceLabels, check_sequence_name, list_sequences, load_sequence, read_attributes,
                                   read_label_file)
 from lib.utils.errors import DataError
@@ -111,7 +111,7 @@ def _iter_video(path: Path, expected: int) -> Iterator[np.ndarray]:
 
 def _split_of(name: str) -> tuple[str, str]:
     prefix, _, split = name.rpartition("_")
-    if prefix in ("antiuav410", "synth_ir") and split in SPLITS:
+    if prefix in SPLIT_FAMILIES and split in SPLITS:
         return prefix, split
     if name == "antiuav_test":
         return "antiuav", "test"

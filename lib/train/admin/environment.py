@@ -24,6 +24,8 @@ DATASET_ROOT_FIELDS = {"antiuav410": "antiuav410_dir", "antiuav": "antiuav_dir",
 """Dataset family (the lower-case prefix of a dataset name, e.g. ``synth_ir`` of ``synth_ir_test``) -> the
 :class:`EnvSettings` field that holds its split folders."""
 SPLITS = ("train", "val", "test")
+SPLIT_FAMILIES = ("antiuav410", "synth_ir")
+"""The dataset families with all of :data:`SPLITS` (Anti-UAV's ``antiuav`` has a test split only)."""
 
 
 @dataclass(frozen=True)
