@@ -12,7 +12,7 @@ import pytest
 
 from conftest import write_tiny_dataset
 from lib.registry import REPO_ROOT, get_script
-from lib.study import records, reproduce, studies, tables
+from lib.study import oracle, records, reproduce, studies, tables
 from lib.study.pipeline import RUN_DATA_FILE, Run, ensure_benchmark, train
 from lib.study.records import DECODING_RULES, RESULTS_DIR_VARIABLE, Budget, load_records, parse_seeds, record_path
 from lib.study.reproduce import complete_run, execute_run, run_study, score_holdout, score_rule
@@ -85,7 +85,7 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
     assert scored["holdout"]["sequences"] == 2 and scored["holdout"]["root"] == "holdout"
     assert 0.0 <= scored["holdout"]["auc"] <= 100.0
     held_out_results = study_env / "out" / "ostrack" / "seed0__2x32v1" / "test" / "tracking_results" / "ostrack"
-    assert (held_out_results / "vit_tiny_synth_060" / "synth_ir_test").is_dir()
+    assert (held_out_results / "vit_tiny_synth_2060" / "synth_ir_test").is_dir()
     header, _, row = study_table("main", TINY).splitlines()
     cells = dict(zip([c.strip() for c in header.split("|")], [c.strip() for c in row.split("|")]))
     assert cells["variant"] == "OSTrack baseline" and cells["held-out AUC"] == f"{scored['holdout']['auc']:.1f}"
@@ -99,8 +99,8 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
     assert both["holdout_invert"]["sequences"] == 3 and both["holdout_invert"]["root"] == "holdout_invert"
     assert records.rule_aucs(both, None)["holdout_invert"] == both["holdout_invert"]["auc"]
     assert reproduce.results_folder(variant, both, study_env / "out", None, "holdout_invert") == \
-        (held_out_results / "vit_tiny_synth_082" / "synth_ir_test").resolve()
-    assert len(list((held_out_results / "vit_tiny_synth_082" / "synth_ir_test").glob("seq_00[0-9].txt"))) == 3
+        (held_out_results / "vit_tiny_synth_2082" / "synth_ir_test").resolve()
+    assert len(list((held_out_results / "vit_tiny_synth_2082" / "synth_ir_test").glob("seq_00[0-9].txt"))) == 3
     header, _, row = study_table("main", TINY).splitlines()
     cells = dict(zip([c.strip() for c in header.split("|")], [c.strip() for c in row.split("|")]))
     assert cells["held-out AUC, invert crossovers"] == f"{both['holdout_invert']['auc']:.1f}"
@@ -331,14 +331,14 @@ def test_a_decoding_rule_tracks_its_checkpoint_once_per_split(study_env: Path, m
         if epoch == chosen:  # the study's own test and held-out passes, read again
             assert {key: scored["rules"][name]["test"][key] for key in scored["test"]} == scored["test"]
             assert scored["rules"][name]["holdout"]["auc"] == scored["holdout"]["auc"]
-        else:  # tracked afresh (run ids 74 / 75 or 76 / 77 above)
+        else:  # tracked afresh (run ids 2074 / 2075 or 2076 / 2077 above)
             assert [scored["rules"][name][split]["sequences"] for split in ("test", "holdout")] == [1, 2]
     assert [scored["rules"]["no_window"][split]["sequences"] for split in ("val", "test", "holdout")] == [1, 1, 2]
     assert [len(scored["rules"]["no_window"][split]["sequence_auc"]) for split in ("val", "test", "holdout")] == \
         [1, 1, 2]
     results = out / "ostrack" / "seed0__2x32v1" / "test" / "tracking_results" / "ostrack"
-    assert (results / "vit_tiny_synth_070" / "synth_ir_val").is_dir()
-    assert (results / "vit_tiny_synth_071" / "synth_ir_test").is_dir()
+    assert (results / "vit_tiny_synth_2070" / "synth_ir_val").is_dir()
+    assert (results / "vit_tiny_synth_2071" / "synth_ir_test").is_dir()
     assert (results / "vit_tiny_synth_1002" / "synth_ir_val").is_dir()
     text = (study_env / "results" / "main__2x32v1.md").read_text()
     assert "## Decoding rules" in text and "| OSTrack baseline | no Hann window" in text
@@ -368,11 +368,28 @@ def test_a_decoding_rule_tracks_its_checkpoint_once_per_split(study_env: Path, m
 def test_rules_without_options_read_the_folders_that_tracked_their_checkpoint() -> None:
     record = {"chosen_epoch": 4, "budget": {"epochs": 12}}
     large = DECODING_RULES["large_val"]
-    assert reproduce._results_run_ids(large, record, 4) == {"val": 4, "test": None, "holdout": 60,
-                                                            "holdout_invert": 82}
-    assert reproduce._results_run_ids(large, record, 12) == {"val": 12, "test": 74, "holdout": 75}
-    assert reproduce._results_run_ids(large, record, 8) == {"val": 8, "test": 76, "holdout": 77}
-    assert reproduce._results_run_ids(DECODING_RULES["no_window"], record, 4) == {"val": 70, "test": 70, "holdout": 71}
+    assert reproduce._results_run_ids(large, record, 4) == {"val": 4, "test": None, "holdout": 2060,
+                                                            "holdout_invert": 2082}
+    assert reproduce._results_run_ids(large, record, 12) == {"val": 12, "test": 2074, "holdout": 2075}
+    assert reproduce._results_run_ids(large, record, 8) == {"val": 8, "test": 2076, "holdout": 2077}
+    assert reproduce._results_run_ids(DECODING_RULES["no_window"], record, 4) == \
+        {"val": 2070, "test": 2070, "holdout": 2071}
+
+
+def test_no_pass_shares_a_results_folder_with_a_val_pass_at_any_budget() -> None:
+    longest = Budget(records.MAX_EPOCHS, 2048, 1)
+    val_folders = set(longest.eval_epochs()) | {records.LARGE_VAL_RUN_ID + e for e in longest.eval_epochs()}
+    record = {"chosen_epoch": 1, "budget": {"epochs": records.MAX_EPOCHS}}
+    fixed = [*records.HOLDOUT_RUN_IDS.values(), *oracle.ORACLE_RUN_IDS.values()]
+    for rule in DECODING_RULES.values():
+        ids = reproduce._results_run_ids(rule, record, 2)  # neither the chosen nor the last epoch
+        fixed += [ids["test"], ids["holdout"]]
+        assert (ids["val"] in fixed) if rule.options else ids["val"] == 2
+    assert not set(fixed) & val_folders and len(fixed) == len(set(fixed))
+    with pytest.raises(ConfigError, match=f"budget '{records.MAX_EPOCHS + 1}x2048v2': at most"):
+        Budget(records.MAX_EPOCHS + 1, 2048, 2)
+    with pytest.raises(ConfigError, match="budget '12x2048v0': epochs, samples per epoch and eval_every"):
+        Budget(12, 2048, 0)
 
 
 def test_seed_agreement_correlates_test_and_held_out_auc_over_the_runs_of_one_seed(study_env: Path) -> None:
@@ -452,7 +469,7 @@ def test_reproduce_checks_its_options_before_it_generates_a_benchmark(tmp_path: 
     for options, message in ((["--variants", "nope"], "--variants: nope not in study 'main'"),
                              (["--jobs", "0"], "--jobs must be at least 1"),
                              (["--seeds", "1,1"], "seed 1 given more than once"),
-                             (["--eval_every", "0"], "--eval_every must be >= 1")):
+                             (["--eval_every", "0"], "eval_every must each be >= 1")):
         done = subprocess.run([sys.executable, str(REPO_ROOT / "tracking" / "reproduce.py"), "--study", "main",
                                "--data", str(data), *options], capture_output=True, text=True, check=False)
         assert done.returncode == 2 and message in done.stderr and done.stderr.strip().count("\n") == 0

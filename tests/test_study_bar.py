@@ -125,9 +125,14 @@ def test_the_plateau_is_the_baselines_over_all_its_seeds(records: Path) -> None:
     for seed in (0, 1, 2, 7):  # every baseline run tracked on the larger val benchmark, flat there: it decides
         _write(baseline, seed, 60.0 + seed, 50.0, RISING, {"large_val": {"large_val_auc": FLAT, "epoch": 8}})
     check = _check()
-    assert check.plateau.uses_large_val and check.plateau.large_val_gains[0] == pytest.approx(-0.2) and check.met
-    _write(baseline, 2, 62.0, 50.0, RISING)  # one run without the larger val curve: the study's curves decide
-    assert not _check().plateau.uses_large_val and _failed(_check()) == ["plateau"]
+    assert check.plateau.curve == "larger val benchmark" and check.plateau.deciding[0] == pytest.approx(-0.2)
+    assert check.met
+    _write(baseline, 2, 62.0, 50.0, RISING)  # one run without the larger val curve: its study's curve decides it
+    assert _check().plateau.curve == "larger val benchmark where tracked" and _failed(_check()) == ["plateau"]
+    for seed in (0, 1, 7):  # the study's curves flat, the larger ones rising: those decide, not the study's
+        _write(baseline, seed, 60.0 + seed, 50.0, FLAT, {"large_val": {"large_val_auc": RISING, "epoch": 8}})
+    _write(baseline, 2, 62.0, 50.0, FLAT)
+    assert _failed(_check()) == ["plateau"] and _check().plateau.deciding[2] == pytest.approx(-0.2)
     _write(baseline, 2, 62.0, 50.0, RISING, {"large_val": {"large_val_auc": FLAT, "epoch": 8,
                                                              "large_val": {"root": "val8", "sequences": 8}}})
     _write(baseline, 0, 60.0, 50.0, RISING, {"large_val": {"large_val_auc": FLAT, "epoch": 8,
@@ -216,7 +221,7 @@ def test_the_cli_fails_with_one_line_on_bad_options() -> None:
                              (["--rules", "default,best"], "unknown rule 'best'"),
                              (["--budgets", "24x2048v2,36x"], "budget '36x'"),
                              (["--budgets", "24x2048v2,24x2048v2"], "more than once"),
-                             (["--eval_every", "0"], "--eval_every must be >= 1")):
+                             (["--eval_every", "0"], "eval_every must each be >= 1")):
         proc = subprocess.run([sys.executable, "tracking/study_bar.py", *options], cwd=REPO_ROOT,
                               capture_output=True, text=True)
         assert proc.returncode == 2 and proc.stderr.strip().count("\n") == 0 and message in proc.stderr

@@ -56,14 +56,24 @@ class Plateau:
     tolerance: float
 
     @property
-    def uses_large_val(self) -> bool:
-        return bool(self.gains) and set(self.gains) == set(self.large_val_gains)
+    def deciding(self) -> dict[int, float]:
+        """seed -> the gain that decides it: the larger val benchmark's where the run was tracked there (more
+        sequences, a steadier curve), else the study's val split's."""
+        return {seed: self.large_val_gains.get(seed, gain) for seed, gain in self.gains.items()}
+
+    @property
+    def curve(self) -> str:
+        """Which curves decide: ``"larger val benchmark"``, ``"study's val split"`` or, where only some runs were
+        tracked on the larger benchmark, ``"larger val benchmark where tracked"``."""
+        tracked = set(self.gains) & set(self.large_val_gains)
+        if not tracked:
+            return "study's val split"
+        return "larger val benchmark" if tracked == set(self.gains) else "larger val benchmark where tracked"
 
     @property
     def holds(self) -> bool:
         """Every deciding gain at most ``tolerance``; False without any baseline record."""
-        deciding = self.large_val_gains if self.uses_large_val else self.gains
-        return bool(deciding) and all(points_side(gain, self.tolerance) <= 0 for gain in deciding.values())
+        return bool(self.gains) and all(points_side(gain, self.tolerance) <= 0 for gain in self.deciding.values())
 
 
 def baseline_plateau(baseline: Variant, records: Sequence[dict[str, Any]], budget: Budget,
@@ -176,9 +186,8 @@ def bar_table(budget: Budget, rules: Sequence[DecodingRule | None] = (None,), ma
         if not checks:
             continue
         plateau = checks[0].plateau
-        curve = "larger val benchmark" if plateau.uses_large_val else "study's val split"
         plateaus.append([setting, ",".join(map(str, sorted(plateau.gains))) or "-", _gains(plateau.gains, tolerance),
-                         _gains(plateau.large_val_gains, tolerance), f"{'yes' if plateau.holds else 'no'} ({curve})"])
+                         _gains(plateau.large_val_gains, tolerance), f"{'yes' if plateau.holds else 'no'} ({plateau.curve})"])
         for check in checks:
             scored_rules.add(check.rule)
             failed = [name for name, holds in check.conditions.items() if not holds]

@@ -20,29 +20,27 @@ def budget_from_args(args: argparse.Namespace) -> Budget:
     """The :class:`Budget` of the options of :func:`add_budget_arguments`.
 
     Raises:
-        ConfigError: a number is below 1.
+        ConfigError: the budget is out of range (see :class:`Budget`).
     """
-    if min(args.epochs, args.samples_per_epoch, args.eval_every) < 1:
-        raise ConfigError(f"--epochs, --samples_per_epoch and --eval_every must be >= 1, got {args.epochs}, "
-                          f"{args.samples_per_epoch} and {args.eval_every}")
-    return Budget(args.epochs, args.samples_per_epoch, args.eval_every)
+    try:
+        return Budget(args.epochs, args.samples_per_epoch, args.eval_every)
+    except ConfigError as err:
+        raise ConfigError(f"--epochs, --samples_per_epoch and --eval_every: {err}") from err
 
 
 def parse_budget(text: str) -> Budget:
     """``"24x2048v2"`` (a record's budget suffix without the underscores) -> ``Budget(24, 2048, 2)``.
 
     Raises:
-        ConfigError: ``text`` is not of that form or a number is below 1.
+        ConfigError: ``text`` is not of that form, or the budget is out of range (see :class:`Budget`).
     """
     try:
         epochs, rest = text.split("x")
         samples, every = rest.split("v")
-        budget = Budget(int(epochs), int(samples), int(every))
+        numbers = int(epochs), int(samples), int(every)
     except ValueError as err:
         raise ConfigError(f"budget {text!r}: expected <epochs>x<samples>v<eval_every>, e.g. 24x2048v2") from err
-    if min(budget.epochs, budget.samples_per_epoch, budget.eval_every) < 1:
-        raise ConfigError(f"budget {text!r}: epochs, samples and eval_every must be >= 1")
-    return budget
+    return Budget(*numbers)
 
 
 def add_rules_argument(parser: argparse.ArgumentParser) -> None:

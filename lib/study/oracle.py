@@ -16,7 +16,7 @@ import numpy as np
 
 from lib.study.failures import benchmark_conditions, folder_condition_counts, tracked_search_factor
 from lib.study.pipeline import load_split
-from lib.study.records import SPLIT_NAMES, Budget, record_path, records_of_seeds
+from lib.study.records import PASS_RUN_ID_BASE, SPLIT_NAMES, Budget, record_path, records_of_seeds
 from lib.study.reproduce import require_checkpoint, results_folder, score_results, study_run
 from lib.study.studies import Variant
 from lib.test.analysis.failures import ConditionCounts, FrameConditions
@@ -29,8 +29,8 @@ from lib.utils.errors import ConfigError
 
 LOGGER = logging.getLogger("lib.study")
 # Results folders (``<config>_<run id>/``) per mode and split, apart from every other pass of a study's run.
-ORACLE_RUN_IDS = {("visible", "test"): 2000, ("visible", "holdout"): 2001,
-                  ("oracle", "test"): 2002, ("oracle", "holdout"): 2003}
+ORACLE_RUN_IDS = {("visible", "test"): PASS_RUN_ID_BASE, ("visible", "holdout"): PASS_RUN_ID_BASE + 1,
+                  ("oracle", "test"): PASS_RUN_ID_BASE + 2, ("oracle", "holdout"): PASS_RUN_ID_BASE + 3}
 ORACLE_SPLITS = ("test", "holdout")
 
 

@@ -22,10 +22,16 @@ from lib.utils.errors import ConfigError, DataError
 RESULTS_DIR_VARIABLE = "CMRTRACK_RESULTS_DIR"  # see the module docstring
 SEQUENCE_AUC = "sequence_auc"  # the key of a split's per-sequence AUCs in a record (lib.study.reproduce.score_results)
 AUC_DECIMALS = 9  # AUCs and their means are compared rounded to this many decimals: equal sums in another order tie
-HOLDOUT_RUN_ID = 60  # results of the held-out set go to <config>_060/ beside the val passes' <config>_<epoch>/
-LARGE_VAL_RUN_ID = 1000  # the larger val benchmark's pass of epoch e goes to <config>_<1000 + e>/
-LAST_EPOCH_RUN_ID = 74
-HOLDOUT_INVERT_RUN_ID = 82  # the held-out sequences with invert crossovers go to <config>_082/
+# Results folders ``<config>_<run id>/`` of a run's passes, in three bands that never overlap: the val pass of
+# epoch e (1 <= e <= MAX_EPOCHS) in <config>_<e>/, the larger val benchmark's pass of epoch e in
+# <config>_<LARGE_VAL_RUN_ID + e>/, and every other pass (held-out sets, decoding rules, lib.study.oracle's modes)
+# at a fixed id from PASS_RUN_ID_BASE on.
+MAX_EPOCHS = 999
+LARGE_VAL_RUN_ID = 1000
+PASS_RUN_ID_BASE = 2000
+HOLDOUT_RUN_ID = PASS_RUN_ID_BASE + 60
+LAST_EPOCH_RUN_ID = PASS_RUN_ID_BASE + 74  # the last_epoch rule's test pass; its held-out pass is the id after
+HOLDOUT_INVERT_RUN_ID = PASS_RUN_ID_BASE + 82
 # Held-out benchmarks that the chosen checkpoint of a run is tracked on once (``split`` -> results folder run id).
 HOLDOUT_RUN_IDS = {"holdout": HOLDOUT_RUN_ID, "holdout_invert": HOLDOUT_INVERT_RUN_ID}
 HoldoutSplit = Literal["holdout", "holdout_invert"]
@@ -40,8 +46,9 @@ class DecodingRule:
     """A test-time rule, tried on val as a model choice: ``options`` override TEST.* keys of the trackers of
     ``scripts``; ``epoch`` says which checkpoint it tracks: the one chosen on the val split (``"chosen"``), the last
     one (``"last"``, OSTrack's ``TEST.EPOCH`` convention) or the one with the best AUC on the val split of a larger
-    val benchmark (``"large_val"``; every evaluated epoch is tracked there). Its val and test results go to
-    ``<config>_<run_id>/``, its held-out results to ``<config>_<run_id + 1>/``."""
+    val benchmark (``"large_val"``; every evaluated epoch is tracked there). A rule with options tracks val and
+    test into ``<config>_<run_id>/`` and the held-out set into ``<config>_<run_id + 1>/``; a rule without options
+    reuses the passes that tracked its checkpoint already (lib.study.reproduce's ``_results_run_ids``)."""
 
     name: str
     label: str
@@ -52,15 +59,15 @@ class DecodingRule:
 
 
 DECODING_RULES = {rule.name: rule for rule in (
-    DecodingRule("no_window", "no Hann window", ("TEST.WINDOW=False",), ("ostrack", "cmrtrack"), 70),
+    DecodingRule("no_window", "no Hann window", ("TEST.WINDOW=False",), ("ostrack", "cmrtrack"), PASS_RUN_ID_BASE + 70),
     DecodingRule("window_on_appearance", "window on S_t only, motion correction unwindowed",
-                 ("TEST.WINDOW_ON=appearance",), ("cmrtrack",), 72),
+                 ("TEST.WINDOW_ON=appearance",), ("cmrtrack",), PASS_RUN_ID_BASE + 72),
     DecodingRule("last_epoch", "last checkpoint instead of the val-chosen one, default decoding", (),
                  ("ostrack", "cmrtrack"), LAST_EPOCH_RUN_ID, epoch="last"),
     DecodingRule("large_val", "checkpoint chosen on the larger val benchmark (--large_val), default decoding", (),
-                 ("ostrack", "cmrtrack"), 76, epoch="large_val"),
+                 ("ostrack", "cmrtrack"), PASS_RUN_ID_BASE + 76, epoch="large_val"),
     DecodingRule("reliability_one", "r_t = 1 in the fusion instead of the reliability MLP's output",
-                 ("TEST.RELIABILITY=one",), ("cmrtrack",), 78),
+                 ("TEST.RELIABILITY=one",), ("cmrtrack",), PASS_RUN_ID_BASE + 78),
 )}
 
 DEFAULT_RULE_LABEL = "Hann window on the decoded map (default)"
@@ -70,11 +77,22 @@ RULE_SPLITS = ("val", "test", "holdout")
 @dataclass(frozen=True)
 class Budget:
     """Training budget of every run: ``epochs`` x ``samples_per_epoch``; a checkpoint and a val evaluation every
-    ``eval_every`` epochs (and after the last)."""
+    ``eval_every`` epochs (and after the last).
+
+    Raises:
+        ConfigError: a number is below 1, or ``epochs`` is above :data:`MAX_EPOCHS` (the val passes' results
+            folders would run into the larger val benchmark's).
+    """
 
     epochs: int = 12
     samples_per_epoch: int = 2048
     eval_every: int = 2
+
+    def __post_init__(self) -> None:
+        if min(self.epochs, self.samples_per_epoch, self.eval_every) < 1:
+            raise ConfigError(f"budget '{self.name}': epochs, samples per epoch and eval_every must each be >= 1")
+        if self.epochs > MAX_EPOCHS:
+            raise ConfigError(f"budget '{self.name}': at most {MAX_EPOCHS} epochs")
 
     def options(self) -> tuple[str, ...]:
         return (f"TRAIN.EPOCH={self.epochs}", f"DATA.TRAIN.SAMPLE_PER_EPOCH={self.samples_per_epoch}",
@@ -84,12 +102,17 @@ class Budget:
         return sorted(set(range(self.eval_every, self.epochs + 1, self.eval_every)) | {self.epochs})
 
     @property
+    def name(self) -> str:
+        """``"<epochs>x<samples>v<eval_every>"``, e.g. ``"24x2048v2"`` (lib.study.cli.parse_budget reads it)."""
+        return f"{self.epochs}x{self.samples_per_epoch}v{self.eval_every}"
+
+    @property
     def suffix(self) -> str:
         """``""`` for the default budget, else ``"__<epochs>x<samples>v<eval_every>"``: runs and tables of another
         budget are kept apart from the default study's."""
         if self == Budget():
             return ""
-        return f"__{self.epochs}x{self.samples_per_epoch}v{self.eval_every}"
+        return f"__{self.name}"
 
 
 def parse_seeds(text: str) -> list[int]:
