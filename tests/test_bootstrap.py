@@ -83,6 +83,7 @@ def study_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict:
                                          ("holdout_invert", held_out, 3 * shift)):
             folder = results_folder(variant, {**record, split: {}}, out, None, split)
             record[split] = {"auc": _auc(write_fake_results(folder, seqs, split_shift), seqs)}
+        record["test"].update(p=0.0, p_norm=0.0, sa=0.0)
         if seed == 0:
             rule = DECODING_RULES["last_epoch"]
             record["rules"] = {rule.name: {"options": [], "epoch": 12, "test": {}}}

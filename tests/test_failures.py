@@ -138,7 +138,7 @@ def test_a_rows_counts_sum_over_its_recorded_runs(synth_pair: Path, tmp_path: Pa
     out = tmp_path / "out"
     for seed, shift in ((0, 0.0), (1, 400.0)):  # exact boxes, and boxes far to the right
         record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(Budget()),
-                  "chosen_epoch": 12, "val_auc": {"12": 40.0}, "test": {"auc": 40.0}}
+                  "chosen_epoch": 12, "val_auc": {"12": 40.0}, "test": {"auc": 40.0, "p": 50.0, "p_norm": 45.0, "sa": 41.0}}
         write_fake_results(results_folder(variant, record, out, None, "test"), sequences, shift)
         record_path(variant, seed).parent.mkdir(parents=True, exist_ok=True)
         record_path(variant, seed).write_text(json.dumps(record))
@@ -151,7 +151,7 @@ def test_a_rows_counts_sum_over_its_recorded_runs(synth_pair: Path, tmp_path: Pa
     assert seeds == [0, 1] and both.frames.sum() == 2 * scored_frames
     assert both.failed.sum() == scored_frames and both.onsets.sum() == len(conditions)
     assert both.loss_frames.sum() == scored_frames  # seed 1 loses each sequence at frame 1 for good
-    with pytest.raises(ConfigError, match="ostrack_sf6: no record with this budget for seed 2"):
+    with pytest.raises(ConfigError, match="ostrack_sf6: no record with budget 12x2048v2 for seed 2"):
         row_condition_counts(variant, Budget(), None, "test", conditions, out, seeds=[0, 2])
 
 

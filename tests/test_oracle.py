@@ -101,7 +101,7 @@ def test_a_rows_table_tracks_each_mode_once_beside_the_records_own_auc(synth_pai
     run.checkpoint(12).parent.mkdir(parents=True)
     torch.save({"net": network.state_dict()}, run.checkpoint(12))
     record = {"variant": dataclasses.asdict(variant), "seed": 0, "budget": dataclasses.asdict(budget),
-              "chosen_epoch": 12, "val_auc": {"12": 40.0}, "test": {"auc": 41.5, "p": 52.0}}
+              "chosen_epoch": 12, "val_auc": {"12": 40.0}, "test": {"auc": 41.5, "p": 52.0, "p_norm": 48.0, "sa": 42.0}}
     record_path(variant, 0).parent.mkdir(parents=True)
     record_path(variant, 0).write_text(json.dumps(record))
     table = oracle_table(variant, budget, [0], "test", synth_pair, out, ["oracle", "visible"])
@@ -134,7 +134,7 @@ def test_a_rows_table_tracks_each_mode_once_beside_the_records_own_auc(synth_pai
     assert list(counts) == ["own M_t", "visible"]
     assert counts["own M_t"].centred.sum() == frames and counts["own M_t"].failed.sum() == 0
     assert counts["visible"].centred.sum() == 0 and counts["visible"].failed.sum() == frames
-    with pytest.raises(ConfigError, match="cmrtrack_fbn_cg_sf6: no record with this budget for seed 1"):
+    with pytest.raises(ConfigError, match="cmrtrack_fbn_cg_sf6: no record with budget 12x2048v2 for seed 1"):
         oracle_table(variant, budget, [0, 1], "test", synth_pair, out, ["oracle"])
     with pytest.raises(ConfigError, match="no held-out set scores"):
         oracle_table(variant, budget, [0], "holdout", synth_pair, out, ["oracle"])

@@ -41,7 +41,8 @@ def test_a_run_has_one_colour_in_both_panels_of_the_val_curve_figure(study_env: 
     for variant, seed, rules in ((baseline, 0, {}), (baseline, 1, {}), (full, 0, {"large_val": large}),
                                  (full, 1, {"large_val": large})):
         record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(TINY),
-                  "val_auc": {"1": 40.0, "2": 45.0}, "chosen_epoch": 2, "test": {"auc": 50.0}, "rules": rules}
+                  "val_auc": {"1": 40.0, "2": 45.0}, "chosen_epoch": 2,
+                  "test": {"auc": 50.0, "p": 60.0, "p_norm": 55.0, "sa": 51.0}, "rules": rules}
         path = record_path(variant, seed, TINY)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(record))
@@ -442,7 +443,8 @@ def test_a_record_of_other_settings_is_refused_not_skipped_and_a_broken_one_is_n
     path = record_path(variant, 0, TINY)
     path.parent.mkdir(parents=True)
     stale = {"variant": {**dataclasses.asdict(variant), "cfg_options": ["MODEL.OLD=1"]}, "seed": 0,
-             "budget": dataclasses.asdict(TINY), "chosen_epoch": 2, "val_auc": {"2": 50.0}, "test": {"auc": 50.0}}
+             "budget": dataclasses.asdict(TINY), "chosen_epoch": 2, "val_auc": {"2": 50.0},
+             "test": {"auc": 50.0, "p": 60.0, "p_norm": 55.0, "sa": 51.0}}
     path.write_text(json.dumps(stale))
     data = study_env / "data" / "synth_ir"
     with pytest.raises(ConfigError, match=r"ostrack__seed0__2x32v1\.json: made with other settings than variant "
@@ -457,7 +459,11 @@ def test_a_record_of_other_settings_is_refused_not_skipped_and_a_broken_one_is_n
         complete_run(variant, 0, TINY, data, study_env / "out")
     for key, value, message in (("seed", None, "'seed' missing or not a JSON int"),
                                 ("chosen_epoch", "2", "'chosen_epoch' missing or not a JSON int"),
-                                ("test", {"p": 1.0}, "'test' has no numeric 'auc'")):
+                                ("test", {"p": 1.0}, "'test' has no numeric 'auc'"),
+                                ("test", {"auc": 1.0, "p": 1.0, "p_norm": 1.0}, "'test' has no numeric 'sa'"),
+                                ("chosen_epoch", 4, "'val_auc' has no number for its 'chosen_epoch' 4"),
+                                ("budget", {"epochs": 2}, "'budget' is not {epochs, samples_per_epoch, eval_every}"),
+                                ("holdout", {"p": 1.0}, "'holdout' has no numeric 'auc'")):
         path.write_text(json.dumps({**stale, key: value} if value is not None else
                                    {k: v for k, v in stale.items() if k != key}))
         with pytest.raises(DataError, match=message):

@@ -62,7 +62,8 @@ def test_a_mean_on_its_threshold_up_to_float_rounding_counts_as_on_it() -> None:
 def _write(variant: Variant, seed: int, test: float, holdout: float, val_auc: dict[str, float],
            rules: dict | None = None, budget: Budget = Budget()) -> None:
     record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(budget),
-              "chosen_epoch": 12, "val_auc": val_auc, "test": {"auc": test}, "holdout": {"auc": holdout}}
+              "chosen_epoch": 12, "val_auc": val_auc, "test": {"auc": test, "p": test, "p_norm": test, "sa": test},
+              "holdout": {"auc": holdout}}
     if rules:
         record["rules"] = rules
     path = record_path(variant, seed, budget)

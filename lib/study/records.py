@@ -17,6 +17,7 @@ from typing import Any, Literal, Sequence
 from lib.registry import REPO_ROOT
 from lib.study.studies import Variant
 from lib.synthetic.target import DEFAULT_CROSSOVER
+from lib.test.analysis.report import METRICS
 from lib.utils.errors import ConfigError, DataError
 
 RESULTS_DIR_VARIABLE = "CMRTRACK_RESULTS_DIR"  # see the module docstring
@@ -185,7 +186,7 @@ def read_record(path: Path) -> dict[str, Any]:
 
     Raises:
         DataError: naming the file, when it is not a JSON object with the keys and types of :data:`RECORD_FIELDS`
-            and a numeric ``test.auc``.
+            and the scores that :func:`_check_scores` names.
     """
     try:
         record = json.loads(path.read_text())
@@ -196,9 +197,31 @@ def read_record(path: Path) -> dict[str, Any]:
     for key, kind in RECORD_FIELDS.items():
         if not isinstance(record.get(key), kind) or isinstance(record.get(key), bool):
             raise DataError(f"{path}: not a run record ('{key}' missing or not a JSON {kind.__name__})")
-    if not isinstance(record["test"].get("auc"), (int, float)):
-        raise DataError(f"{path}: not a run record ('test' has no numeric 'auc')")
+    _check_scores(path, record)
     return record
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _check_scores(path: Path, record: dict[str, Any]) -> None:
+    """DataError naming ``path`` unless ``record``'s budget has :class:`Budget`'s fields as integers, its val curve
+    holds the chosen epoch, its test scores have every metric of the protocol (lib.test.analysis.report) and each held-out split it
+    has a numeric AUC."""
+    budget = record["budget"]
+    if set(budget) != set(Budget.__dataclass_fields__) or not all(isinstance(v, int) for v in budget.values()):
+        raise DataError(f"{path}: not a run record ('budget' is not {{{', '.join(Budget.__dataclass_fields__)}}} "
+                        f"as integers: {budget})")
+    if not _is_number(record["val_auc"].get(str(record["chosen_epoch"]))):
+        raise DataError(f"{path}: not a run record ('val_auc' has no number for its 'chosen_epoch' "
+                        f"{record['chosen_epoch']})")
+    for metric in METRICS:
+        if not _is_number(record["test"].get(metric)):
+            raise DataError(f"{path}: not a run record ('test' has no numeric {metric!r})")
+    for split in HOLDOUT_RUN_IDS:
+        if split in record and not (isinstance(record[split], dict) and _is_number(record[split].get("auc"))):
+            raise DataError(f"{path}: not a run record ({split!r} has no numeric 'auc')")
 
 
 def _same_settings(record: dict[str, Any], variant: Variant, budget: Budget) -> bool:
@@ -239,10 +262,11 @@ def records_of_seeds(variant: Variant, budget: Budget, seeds: Sequence[int] = ()
     """
     records = {record["seed"]: record for record in load_records(variant, budget)}
     if not records:
-        raise ConfigError(f"{variant.name}: no record with this budget")
+        raise ConfigError(f"{variant.name}: no record with budget {budget.name} in {results_dir() / 'runs'}")
     missing = sorted(set(seeds) - set(records))
     if missing:
-        raise ConfigError(f"{variant.name}: no record with this budget for seed {', '.join(map(str, missing))}")
+        raise ConfigError(f"{variant.name}: no record with budget {budget.name} for seed "
+                          f"{', '.join(map(str, missing))} in {results_dir() / 'runs'}")
     return {seed: records[seed] for seed in sorted(set(seeds) if seeds else set(records))}
 
 

@@ -16,11 +16,10 @@ from lib.study.records import (AUC_DECIMALS, DECODING_RULES, DEFAULT_RULE_LABEL,
                                aucs_by_split, large_val_curve, load_records, rule_epoch)
 from lib.study.studies import STUDIES, Variant, get_study
 from lib.test.analysis.plots import save_figure
-from lib.test.analysis.report import markdown_table
+from lib.test.analysis.report import METRICS, markdown_table
 from lib.utils.errors import ConfigError, DataError
 from lib.utils.io import atomic_write_text
 
-METRICS = ("auc", "p", "p_norm", "sa")
 HOLDOUT_COLUMNS = {"holdout": ("held-out AUC", "held-out ΔAUC"),
                    "holdout_invert": ("held-out AUC, invert crossovers", "its ΔAUC")}  # study table headers
 
