@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import assert_refused_in_one_line, write_fake_results, write_tiny_dataset
-from lib.study.bootstrap import (best_of_two, bootstrap_table, oracle_table, paired_differences, paired_sequence_aucs,
+from lib.study.bootstrap import (best_of_two, best_of_two_table, bootstrap_table, paired_sequence_aucs,
                                  parse_attribute)
 from lib.study.records import DECODING_RULES, RESULTS_DIR_VARIABLE, Budget, record_path
 from lib.study.reproduce import results_folder, store_sequence_aucs
@@ -19,6 +19,12 @@ from lib.test.analysis.bootstrap import paired_bootstrap
 from lib.test.analysis.report import evaluate_trackers
 from lib.test.evaluation.datasets import get_dataset
 from lib.utils.errors import ConfigError, DataError
+
+
+def paired_differences(*args, **kwargs) -> tuple[list[int], np.ndarray]:
+    """The seeds and the (R, S) per-sequence differences, variant - reference, of ``paired_sequence_aucs``."""
+    seeds, own, base = paired_sequence_aucs(*args, **kwargs)
+    return seeds, own - base
 
 
 def test_constant_differences_give_a_point_interval_and_the_threshold_share() -> None:
@@ -161,6 +167,8 @@ def test_an_attribute_keeps_the_columns_of_the_sequences_with_or_without_its_fla
     assert "AUC of ostrack" in table and "AUC of cmrtrack" in table
     with pytest.raises(ConfigError, match="no sequence of the test split has TC"):
         paired_differences(*args, attribute=("TC", True))
+    with pytest.raises(ConfigError, match="--attribute: one sequence of the test split selected"):
+        bootstrap_table(*args[:3], [None], {"test": env["root"]}, env["out"], resamples=200, attribute=("OV", False))
     assert parse_attribute("") is None and parse_attribute("DBC=1") == ("DBC", True)
     for bad in ("XX", "TC=2", "tc"):
         with pytest.raises(ConfigError, match="--attribute: .* must be FLAG or FLAG=0/1"):
@@ -177,7 +185,7 @@ def test_the_best_of_two_runs_keeps_the_better_run_of_each_sequence_paired_by_se
 def test_the_oracle_table_compares_the_pair_with_two_seeds_of_each_row(study_runs: dict) -> None:
     env = study_runs  # OSTrack exact for both seeds, CMRTrack 2 and 4 px off
     args = (env["full"], env["baseline"], Budget())
-    table = oracle_table(*args, [None], {"test": env["root"], "holdout": env["holdout"]}, env["out"])
+    table = best_of_two_table(*args, [None], {"test": env["root"], "holdout": env["holdout"]}, env["out"])
     for split, root, name in (("test", env["root"], "test split  "), ("holdout", env["holdout"], "held-out set")):
         _, own, base = paired_sequence_aucs(*args, split, None, env["out"], root)
         row = next(line for line in table.splitlines() if f"| {name}" in line)
@@ -189,9 +197,9 @@ def test_the_oracle_table_compares_the_pair_with_two_seeds_of_each_row(study_run
         assert best_of_two(own, own, 1) > own.mean()
     assert "best of two seeds of ostrack" in table and table.startswith("Best of two runs per sequence: ")
     with pytest.raises(ConfigError, match="--oracle: cmrtrack and ostrack have runs of 1 common seed"):
-        oracle_table(*args, [None], {"test": env["root"]}, env["out"], seeds=[0])
+        best_of_two_table(*args, [None], {"test": env["root"]}, env["out"], seeds=[0])
     with pytest.raises(ConfigError, match="nothing to compare"):
-        oracle_table(*args, [None], {}, env["out"])
+        best_of_two_table(*args, [None], {}, env["out"])
 
 
 def test_a_folder_that_does_not_give_its_records_score_or_a_missing_seed_is_refused(study_runs: dict) -> None:

@@ -245,6 +245,20 @@ def test_table_deltas_pair_each_row_with_the_reference_runs_of_the_same_seeds(st
     assert "| +6.0 " in rows[sf6_full.label] and "| +6.0 " not in rows[sf6_fbn.label]
 
 
+def test_the_tables_budget_line_times_training_evaluation_and_every_held_out_set(study_env: Path) -> None:
+    baseline, *_ = get_study("ablation")
+    for seed in (0, 1):
+        _write_record(baseline, seed, 60.0, 50.0)
+        path = record_path(baseline, seed)
+        record = json.loads(path.read_text())
+        record["wall_time_s"] = {"train": 60.0, "evaluate": 30.0}
+        record["holdout"]["wall_time_s"] = 60.0
+        record["holdout_invert"] = {**record["holdout"], "wall_time_s": 90.0}
+        path.write_text(json.dumps(record))
+    text = tables.write_tables("ablation").read_text()
+    assert "; 2 runs, 8 min of wall time (training, evaluation and the held-out sets;" in text
+
+
 def test_rules_table_marks_the_rule_with_the_best_mean_val_auc_over_all_seeds(study_env: Path) -> None:
     baseline, no_cf, *_, full = get_study("ablation")
     assert rules_table("ablation") is None

@@ -1,13 +1,14 @@
 """Run one of the paper's tables on the synthetic benchmark (see lib/study/reproduce.py and docs/results.md).
 
-    python tracking/reproduce.py --study main|ablation|motion_baselines|erasing|params [--seeds 0,1,2]
+    python tracking/reproduce.py --study main|ablation|motion_baselines|erasing|params|search_factor|diagnosis
+        [--seeds 0,1,2]
         [--epochs 24 --samples_per_epoch 2048 --eval_every 4] [--out output/study] [--tables_only]
         [--holdout data/synth_ir_holdout] [--rules no_window,window_on_appearance]
         [--large_val data/synth_ir_val40 --rules large_val] [--holdout_invert data/synth_ir_holdout_invert]
         [--jobs 2 --threads 1]
 
 Generates the synthetic benchmark if needed, trains every missing (variant, seed) run, chooses its epoch on the
-val split, scores the test split, writes ``docs/results/runs/<variant>__seed<k>.json`` and regenerates
+val split, scores the test split, writes ``docs/results/runs/<variant>__seed<k><budget suffix>.json`` and regenerates
 ``docs/results/<study>.md`` with its plot. ``--holdout DIR`` also tracks each run's chosen checkpoint on the
 60-sequence held-out test split at DIR (generated with generator seed 1 if missing) and adds the scores to its JSON.
 ``--rules`` tracks each run's chosen checkpoint once more with each named test-time decoding rule (on val, test and,
@@ -73,7 +74,7 @@ def main() -> int:
     seeds = parse_seeds(args.seeds)
     if not seeds:
         raise ConfigError("--seeds needs a seed")
-    rules = [rule for rule in parse_rules(args.rules, allow_default=False) if rule is not None]
+    rules = [rule for rule in parse_rules(args.rules, allow_default=False) if rule is not None]  # typing: no None
     needs_large_val = [rule.name for rule in rules if rule.epoch == "large_val"]
     if needs_large_val and not args.large_val:
         raise ConfigError(f"--rules {', '.join(needs_large_val)}: needs --large_val DIR (a larger val benchmark)")

@@ -10,7 +10,7 @@ from the result files (under ``--out``, where ``tracking/reproduce.py`` tracked 
 them) after checking that those give the records' scores, and prints, per decoding rule
 and split, the paired ΔAUC with bootstrap intervals (lib/study/bootstrap.py) and the share of sequence
 resamples at or above ``--threshold`` points (the issue's bar is +5). With ``--oracle`` it prints instead the
-best of the two rows per sequence against the best of two seeds of each row (``oracle_table``): whether the two
+best of the two rows per sequence against the best of two seeds of each row (``best_of_two_table``): whether the two
 rows lose different sequences or only as two seeds of one row do.
 """
 import argparse
@@ -19,7 +19,7 @@ from pathlib import Path
 import _init_paths  # noqa: F401
 
 from lib.registry import REPO_ROOT
-from lib.study.bootstrap import bootstrap_table, oracle_table, parse_attribute
+from lib.study.bootstrap import bootstrap_table, best_of_two_table, parse_attribute
 from lib.study.cli import add_budget_arguments, add_rules_argument, budget_from_args
 from lib.study.pipeline import check_crossover_model
 from lib.study.records import SPLIT_CROSSOVER, parse_rules, parse_seeds
@@ -77,7 +77,7 @@ def main() -> int:
     budget = budget_from_args(args)
     pair = (variants[args.variant], variants[reference_name], budget, rules, roots, Path(args.out).resolve(), seeds)
     if args.oracle:
-        print(oracle_table(*pair, attribute=attribute))
+        print(best_of_two_table(*pair, attribute=attribute))
     else:
         print(bootstrap_table(*pair, args.resamples, args.level, args.threshold, attribute))
     return 0

@@ -86,16 +86,6 @@ def paired_sequence_aucs(variant: Variant, reference: Variant, budget: Budget, s
     return chosen, np.stack(rows[variant.name])[:, keep], np.stack(rows[reference.name])[:, keep]
 
 
-def paired_differences(variant: Variant, reference: Variant, budget: Budget, split: ScoredSplit,
-                       rule: DecodingRule | None, out_root: Path, root: Path, seeds: Sequence[int] = (),
-                       attribute: tuple[str, bool] | None = None) -> tuple[list[int], np.ndarray]:
-    """The seeds and the (R, S) per-sequence AUC differences, variant - reference in AUC points, of
-    :func:`paired_sequence_aucs` (same arguments and errors)."""
-    chosen, own, base = paired_sequence_aucs(variant, reference, budget, split, rule, out_root, root, seeds,
-                                             attribute)
-    return chosen, own - base
-
-
 def _interval(bounds: tuple[float, float] | None) -> str:
     return "- (one seed)" if bounds is None else f"{bounds[0]:+.1f} to {bounds[1]:+.1f}"
 
@@ -139,10 +129,11 @@ def bootstrap_table(variant: Variant, reference: Variant, budget: Budget, rules:
     """A title line and a markdown table: for each decoding rule (``None``: the study's default) and split of
     ``roots`` (a split of :data:`SPLIT_NAMES` -> benchmark folder; see :func:`_scored_splits`), the paired ΔAUC
     of ``variant`` over ``reference``, its bootstrap intervals and the share of sequence resamples at or above
-    ``threshold`` points; ``attribute`` restricts the sequences as in :func:`paired_differences`.
+    ``threshold`` points; ``attribute`` restricts the sequences as in :func:`paired_sequence_aucs`.
 
     Raises:
-        ConfigError: nothing to do (no rule or no split), and as :func:`paired_differences`.
+        ConfigError: nothing to do (no rule or no split), ``attribute`` selects one sequence, and as
+            :func:`paired_sequence_aucs`.
         ValueError: ``resamples`` < 1 or ``level`` outside (0, 1), before anything is read.
     """
     check_bootstrap_options(resamples, level)
@@ -150,6 +141,9 @@ def bootstrap_table(variant: Variant, reference: Variant, budget: Budget, rules:
     for rule, split, root in _scored_splits(rules, roots):
         used, own, base = paired_sequence_aucs(variant, reference, budget, split, rule, out_root, root, seeds,
                                                attribute)
+        if own.shape[1] < 2:
+            raise ConfigError(f"--attribute: one sequence of the {SPLIT_NAMES[split]} selected; a bootstrap over "
+                              "sequences needs two or more")
         result = paired_bootstrap(own - base, resamples, level, thresholds=(threshold,))
         rows.append(_pair_cells(rule, split, used, own, base) + [
             f"{result.mean:+.1f}", _interval(result.sequences), _interval(result.seeds_and_sequences),
@@ -169,9 +163,9 @@ def best_of_two(first: np.ndarray, second: np.ndarray, shift: int) -> float:
     return float(np.maximum(first, np.roll(second, -shift, axis=0)).mean())
 
 
-def oracle_table(variant: Variant, reference: Variant, budget: Budget, rules: Sequence[DecodingRule | None],
-                 roots: dict[str, Path], out_root: Path, seeds: Sequence[int] = (),
-                 attribute: tuple[str, bool] | None = None) -> str:
+def best_of_two_table(variant: Variant, reference: Variant, budget: Budget, rules: Sequence[DecodingRule | None],
+                      roots: dict[str, Path], out_root: Path, seeds: Sequence[int] = (),
+                      attribute: tuple[str, bool] | None = None) -> str:
     """A title line and a markdown table: do ``variant`` and ``reference`` lose different sequences, or only as two
     seeds of one row do? For each rule and split (as :func:`bootstrap_table`): both rows' AUC, the best of the two
     rows per sequence (:func:`best_of_two` of the same seed's runs), and the same for two seeds of each row (each

@@ -137,17 +137,17 @@ def parse_rules(text: str, allow_default: bool = True) -> list[DecodingRule | No
     stands for ``default``, the study's own checkpoint choice and decoding. Empty items are ignored.
 
     Raises:
-        ConfigError: an unknown name, or ``default`` where ``allow_default`` is False.
+        ConfigError: an unknown name, ``default`` where ``allow_default`` is False, or a name given twice.
     """
     known = (["default"] if allow_default else []) + list(DECODING_RULES)
-    rules: list[DecodingRule | None] = []
-    for name in (item.strip() for item in text.split(",")):
-        if not name:
-            continue
+    names = [item.strip() for item in text.split(",") if item.strip()]
+    for name in names:
         if name not in known:
             raise ConfigError(f"--rules: unknown rule {name!r} (known: {', '.join(known)})")
-        rules.append(None if name == "default" else DECODING_RULES[name])
-    return rules
+    repeated = sorted({name for name in names if names.count(name) > 1})
+    if repeated:
+        raise ConfigError(f"--rules: {', '.join(repeated)} given more than once in {text!r}")
+    return [None if name == "default" else DECODING_RULES[name] for name in names]
 
 
 def results_dir() -> Path:
