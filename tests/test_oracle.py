@@ -138,6 +138,10 @@ def test_a_rows_table_tracks_each_mode_once_beside_the_records_own_auc(synth_pai
         oracle_table(variant, budget, [0, 1], "test", synth_pair, out, ["oracle"])
     with pytest.raises(ConfigError, match="no held-out set scores"):
         oracle_table(variant, budget, [0], "holdout", synth_pair, out, ["oracle"])
+    record_path(variant, 0).write_text(json.dumps({**record, "holdout": {"auc": 40.0, "root": "synth_ir_holdout"}}))
+    with pytest.raises(ConfigError, match=f"seed0.json: its held-out set was scored on synth_ir_holdout, not on "
+                                          f"{synth_pair.name} as given now"):
+        oracle_table(variant, budget, [0], "holdout", synth_pair, out, ["oracle"])
     with pytest.raises(ConfigError, match="split must be one of test, holdout, got 'holdout_invert'"):
         oracle_table(variant, budget, [0], "holdout_invert", synth_pair, out, ["oracle"])
     with pytest.raises(ConfigError, match="motion modes must be some of oracle, visible, got model"):

@@ -138,7 +138,7 @@ def score_holdout(variant: Variant, seed: int, budget: Budget, holdout_root: Pat
     path = record_path(variant, seed, budget)
     record = read_record(path)
     if split in record:
-        _check_root(path, f"its {SPLIT_NAMES[split]}", record[split].get("root"), holdout_root)
+        check_scored_root(path, f"its {SPLIT_NAMES[split]}", record[split].get("root"), holdout_root)
         return record
     run = study_run(variant, seed, budget, out_root)
     require_checkpoint(run, record["chosen_epoch"], path, f"the {SPLIT_NAMES[split]}")
@@ -151,7 +151,7 @@ def score_holdout(variant: Variant, seed: int, budget: Budget, holdout_root: Pat
     return record
 
 
-def _check_root(path: Path, what: str, stored: str | None, root: Path | None) -> None:
+def check_scored_root(path: Path, what: str, stored: str | None, root: Path | None) -> None:
     """ConfigError naming the record ``path`` where ``what`` was scored on a benchmark folder named ``stored`` and
     the command now gives ``root`` of another name (None: the command gives none, nothing to compare)."""
     if root is not None and stored is not None and stored != root.name:
@@ -299,10 +299,10 @@ def score_rule(variant: Variant, seed: int, budget: Budget, rule: DecodingRule, 
     if scored and tuple(scored.get("options", ())) != rule.options:
         raise ConfigError(f"{path}: rule {rule.name!r} was scored with options {scored.get('options')}, not "
                           f"{list(rule.options)} as defined now")
-    _check_root(path, f"rule {rule.name!r}'s checkpoint choice", scored.get("large_val", {}).get("root"),
+    check_scored_root(path, f"rule {rule.name!r}'s checkpoint choice", scored.get("large_val", {}).get("root"),
                 large_val_root)
     if "holdout" in scored:
-        _check_root(path, f"rule {rule.name!r}'s held-out set", scored["holdout"].get("root"), holdout_root)
+        check_scored_root(path, f"rule {rule.name!r}'s held-out set", scored["holdout"].get("root"), holdout_root)
     splits = {"val": ("synth_ir_val", data_root), "test": ("synth_ir_test", data_root)}
     if holdout_root is not None:
         splits["holdout"] = ("synth_ir_test", holdout_root)
