@@ -290,9 +290,10 @@ def test_rules_table_marks_the_rule_with_the_best_mean_val_auc_over_all_seeds(st
     assert ostrack_default["val AUC (per seed; mean)"] == "50.0, 50.0; 50.0"  # the chosen epoch's val pass
     assert ostrack_default["test AUC (per seed; mean)"] == "60.0, 70.0; 65.0"
     assert ostrack_unwindowed["val AUC (per seed; mean)"] == "55.0, 47.0; 51.0"
-    assert ostrack_unwindowed["held-out AUC (per seed; mean)"] == "49.0"
+    assert ostrack_unwindowed["held-out AUC (per seed; mean)"] == "49.0, -"  # seed 1 has no held-out pass
     assert ostrack_unwindowed["chosen on val"] == "yes" and ostrack_default["chosen on val"] == ""
-    assert table["CMRTrack", unwindowed]["val AUC (per seed; mean)"] == "80.0"
+    assert table["CMRTrack", unwindowed]["val AUC (per seed; mean)"] == "80.0, -"  # seed 1 not scored with it
+    assert table["CMRTrack", unwindowed]["epochs"] == "12,-"
     assert [table["CMRTrack", rule]["chosen on val"] for rule in (default, unwindowed, appearance)] == ["yes", "", ""]
     assert table["CMRTrack", default]["held-out AUC (per seed; mean)"] == "-"
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import statistics
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 from matplotlib.figure import Figure
 
@@ -136,11 +136,12 @@ def study_table(study: str, budget: Budget = Budget()) -> str:
     return markdown_table(header, rows)
 
 
-def _per_seed(values: dict[int, float]) -> str:
-    """``"66.4, 65.8, 58.3; 63.5"``: the values in seed order, then their mean when there are several."""
+def _per_seed(values: dict[int, float], seeds: Sequence[int]) -> str:
+    """``"66.4, -, 58.3; 62.4"``: the value of each of ``seeds`` in order (``-`` for a seed without one), then the
+    mean of the values when there are several; ``-`` without any."""
     if not values:
         return "-"
-    listed = ", ".join(f"{values[seed]:.1f}" for seed in sorted(values))
+    listed = ", ".join("-" if seed not in values else f"{values[seed]:.1f}" for seed in seeds)
     return listed if len(values) == 1 else f"{listed}; {statistics.mean(values.values()):.1f}"
 
 
@@ -164,8 +165,9 @@ def rules_table(study: str, budget: Budget = Budget()) -> str | None:
         chosen = max(complete, key=lambda name: statistics.mean(by_split[name]["val"].values()))
         for name in names:
             rule = None if name is None else DECODING_RULES[name]
-            epochs = [rule_epoch(r, rule, r.get("rules", {}).get(name, {})) for r in records]
-            cells = [_per_seed(by_split[name][split]) for split in RULE_SPLITS]
+            epochs = [rule_epoch(r, rule, r.get("rules", {}).get(name, {}))
+                      if name is None or name in r.get("rules", {}) else None for r in records]
+            cells = [_per_seed(by_split[name][split], [r["seed"] for r in records]) for split in RULE_SPLITS]
             rows.append([variant.label, DEFAULT_RULE_LABEL if rule is None else rule.label,
                          ",".join("-" if e is None else str(e) for e in epochs), *cells,
                          "yes" if name == chosen else ""])
