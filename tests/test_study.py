@@ -12,7 +12,7 @@ import pytest
 
 from conftest import write_tiny_dataset
 from lib.registry import REPO_ROOT, get_script
-from lib.study import records, reproduce, studies, tables
+from lib.study import oracle, records, reproduce, studies, tables
 from lib.study.pipeline import RUN_DATA_FILE, Run, ensure_benchmark, train
 from lib.study.records import DECODING_RULES, RESULTS_DIR_VARIABLE, Budget, load_records, parse_seeds, record_path
 from lib.study.reproduce import complete_run, execute_run, run_study, score_holdout, score_rule
@@ -41,7 +41,8 @@ def test_a_run_has_one_colour_in_both_panels_of_the_val_curve_figure(study_env: 
     for variant, seed, rules in ((baseline, 0, {}), (baseline, 1, {}), (full, 0, {"large_val": large}),
                                  (full, 1, {"large_val": large})):
         record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(TINY),
-                  "val_auc": {"1": 40.0, "2": 45.0}, "chosen_epoch": 2, "test": {"auc": 50.0}, "rules": rules}
+                  "val_auc": {"1": 40.0, "2": 45.0}, "chosen_epoch": 2,
+                  "test": {"auc": 50.0, "p": 60.0, "p_norm": 55.0, "sa": 51.0}, "rules": rules}
         path = record_path(variant, seed, TINY)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(record))
@@ -85,7 +86,7 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
     assert scored["holdout"]["sequences"] == 2 and scored["holdout"]["root"] == "holdout"
     assert 0.0 <= scored["holdout"]["auc"] <= 100.0
     held_out_results = study_env / "out" / "ostrack" / "seed0__2x32v1" / "test" / "tracking_results" / "ostrack"
-    assert (held_out_results / "vit_tiny_synth_060" / "synth_ir_test").is_dir()
+    assert (held_out_results / "vit_tiny_synth_2060" / "synth_ir_test").is_dir()
     header, _, row = study_table("main", TINY).splitlines()
     cells = dict(zip([c.strip() for c in header.split("|")], [c.strip() for c in row.split("|")]))
     assert cells["variant"] == "OSTrack baseline" and cells["held-out AUC"] == f"{scored['holdout']['auc']:.1f}"
@@ -99,8 +100,8 @@ def test_a_run_leaves_a_record_and_a_rerun_skips_it(study_env: Path, monkeypatch
     assert both["holdout_invert"]["sequences"] == 3 and both["holdout_invert"]["root"] == "holdout_invert"
     assert records.rule_aucs(both, None)["holdout_invert"] == both["holdout_invert"]["auc"]
     assert reproduce.results_folder(variant, both, study_env / "out", None, "holdout_invert") == \
-        (held_out_results / "vit_tiny_synth_082" / "synth_ir_test").resolve()
-    assert len(list((held_out_results / "vit_tiny_synth_082" / "synth_ir_test").glob("seq_00[0-9].txt"))) == 3
+        (held_out_results / "vit_tiny_synth_2082" / "synth_ir_test").resolve()
+    assert len(list((held_out_results / "vit_tiny_synth_2082" / "synth_ir_test").glob("seq_00[0-9].txt"))) == 3
     header, _, row = study_table("main", TINY).splitlines()
     cells = dict(zip([c.strip() for c in header.split("|")], [c.strip() for c in row.split("|")]))
     assert cells["held-out AUC, invert crossovers"] == f"{both['holdout_invert']['auc']:.1f}"
@@ -244,6 +245,20 @@ def test_table_deltas_pair_each_row_with_the_reference_runs_of_the_same_seeds(st
     assert "| +6.0 " in rows[sf6_full.label] and "| +6.0 " not in rows[sf6_fbn.label]
 
 
+def test_the_tables_budget_line_times_training_evaluation_and_every_held_out_set(study_env: Path) -> None:
+    baseline, *_ = get_study("ablation")
+    for seed in (0, 1):
+        _write_record(baseline, seed, 60.0, 50.0)
+        path = record_path(baseline, seed)
+        record = json.loads(path.read_text())
+        record["wall_time_s"] = {"train": 60.0, "evaluate": 30.0}
+        record["holdout"]["wall_time_s"] = 60.0
+        record["holdout_invert"] = {**record["holdout"], "wall_time_s": 90.0}
+        path.write_text(json.dumps(record))
+    text = tables.write_tables("ablation").read_text()
+    assert "; 2 runs, 8 min of wall time (training, evaluation and the held-out sets;" in text
+
+
 def test_rules_table_marks_the_rule_with_the_best_mean_val_auc_over_all_seeds(study_env: Path) -> None:
     baseline, no_cf, *_, full = get_study("ablation")
     assert rules_table("ablation") is None
@@ -275,9 +290,10 @@ def test_rules_table_marks_the_rule_with_the_best_mean_val_auc_over_all_seeds(st
     assert ostrack_default["val AUC (per seed; mean)"] == "50.0, 50.0; 50.0"  # the chosen epoch's val pass
     assert ostrack_default["test AUC (per seed; mean)"] == "60.0, 70.0; 65.0"
     assert ostrack_unwindowed["val AUC (per seed; mean)"] == "55.0, 47.0; 51.0"
-    assert ostrack_unwindowed["held-out AUC (per seed; mean)"] == "49.0"
+    assert ostrack_unwindowed["held-out AUC (per seed; mean)"] == "49.0, -"  # seed 1 has no held-out pass
     assert ostrack_unwindowed["chosen on val"] == "yes" and ostrack_default["chosen on val"] == ""
-    assert table["CMRTrack", unwindowed]["val AUC (per seed; mean)"] == "80.0"
+    assert table["CMRTrack", unwindowed]["val AUC (per seed; mean)"] == "80.0, -"  # seed 1 not scored with it
+    assert table["CMRTrack", unwindowed]["epochs"] == "12,-"
     assert [table["CMRTrack", rule]["chosen on val"] for rule in (default, unwindowed, appearance)] == ["yes", "", ""]
     assert table["CMRTrack", default]["held-out AUC (per seed; mean)"] == "-"
 
@@ -331,14 +347,14 @@ def test_a_decoding_rule_tracks_its_checkpoint_once_per_split(study_env: Path, m
         if epoch == chosen:  # the study's own test and held-out passes, read again
             assert {key: scored["rules"][name]["test"][key] for key in scored["test"]} == scored["test"]
             assert scored["rules"][name]["holdout"]["auc"] == scored["holdout"]["auc"]
-        else:  # tracked afresh (run ids 74 / 75 or 76 / 77 above)
+        else:  # tracked afresh (run ids 2074 / 2075 or 2076 / 2077 above)
             assert [scored["rules"][name][split]["sequences"] for split in ("test", "holdout")] == [1, 2]
     assert [scored["rules"]["no_window"][split]["sequences"] for split in ("val", "test", "holdout")] == [1, 1, 2]
     assert [len(scored["rules"]["no_window"][split]["sequence_auc"]) for split in ("val", "test", "holdout")] == \
         [1, 1, 2]
     results = out / "ostrack" / "seed0__2x32v1" / "test" / "tracking_results" / "ostrack"
-    assert (results / "vit_tiny_synth_070" / "synth_ir_val").is_dir()
-    assert (results / "vit_tiny_synth_071" / "synth_ir_test").is_dir()
+    assert (results / "vit_tiny_synth_2070" / "synth_ir_val").is_dir()
+    assert (results / "vit_tiny_synth_2071" / "synth_ir_test").is_dir()
     assert (results / "vit_tiny_synth_1002" / "synth_ir_val").is_dir()
     text = (study_env / "results" / "main__2x32v1.md").read_text()
     assert "## Decoding rules" in text and "| OSTrack baseline | no Hann window" in text
@@ -368,11 +384,28 @@ def test_a_decoding_rule_tracks_its_checkpoint_once_per_split(study_env: Path, m
 def test_rules_without_options_read_the_folders_that_tracked_their_checkpoint() -> None:
     record = {"chosen_epoch": 4, "budget": {"epochs": 12}}
     large = DECODING_RULES["large_val"]
-    assert reproduce._results_run_ids(large, record, 4) == {"val": 4, "test": None, "holdout": 60,
-                                                            "holdout_invert": 82}
-    assert reproduce._results_run_ids(large, record, 12) == {"val": 12, "test": 74, "holdout": 75}
-    assert reproduce._results_run_ids(large, record, 8) == {"val": 8, "test": 76, "holdout": 77}
-    assert reproduce._results_run_ids(DECODING_RULES["no_window"], record, 4) == {"val": 70, "test": 70, "holdout": 71}
+    assert reproduce._results_run_ids(large, record, 4) == {"val": 4, "test": None, "holdout": 2060,
+                                                            "holdout_invert": 2082}
+    assert reproduce._results_run_ids(large, record, 12) == {"val": 12, "test": 2074, "holdout": 2075}
+    assert reproduce._results_run_ids(large, record, 8) == {"val": 8, "test": 2076, "holdout": 2077}
+    assert reproduce._results_run_ids(DECODING_RULES["no_window"], record, 4) == \
+        {"val": 2070, "test": 2070, "holdout": 2071}
+
+
+def test_no_pass_shares_a_results_folder_with_a_val_pass_at_any_budget() -> None:
+    longest = Budget(records.MAX_EPOCHS, 2048, 1)
+    val_folders = set(longest.eval_epochs()) | {records.LARGE_VAL_RUN_ID + e for e in longest.eval_epochs()}
+    record = {"chosen_epoch": 1, "budget": {"epochs": records.MAX_EPOCHS}}
+    fixed = [*records.HOLDOUT_RUN_IDS.values(), *oracle.ORACLE_RUN_IDS.values()]
+    for rule in DECODING_RULES.values():
+        ids = reproduce._results_run_ids(rule, record, 2)  # neither the chosen nor the last epoch
+        fixed += [ids["test"], ids["holdout"]]
+        assert (ids["val"] in fixed) if rule.options else ids["val"] == 2
+    assert not set(fixed) & val_folders and len(fixed) == len(set(fixed))
+    with pytest.raises(ConfigError, match=f"budget '{records.MAX_EPOCHS + 1}x2048v2': at most"):
+        Budget(records.MAX_EPOCHS + 1, 2048, 2)
+    with pytest.raises(ConfigError, match="budget '12x2048v0': epochs, samples per epoch and eval_every"):
+        Budget(12, 2048, 0)
 
 
 def test_seed_agreement_correlates_test_and_held_out_auc_over_the_runs_of_one_seed(study_env: Path) -> None:
@@ -425,7 +458,8 @@ def test_a_record_of_other_settings_is_refused_not_skipped_and_a_broken_one_is_n
     path = record_path(variant, 0, TINY)
     path.parent.mkdir(parents=True)
     stale = {"variant": {**dataclasses.asdict(variant), "cfg_options": ["MODEL.OLD=1"]}, "seed": 0,
-             "budget": dataclasses.asdict(TINY), "chosen_epoch": 2, "val_auc": {"2": 50.0}, "test": {"auc": 50.0}}
+             "budget": dataclasses.asdict(TINY), "chosen_epoch": 2, "val_auc": {"2": 50.0},
+             "test": {"auc": 50.0, "p": 60.0, "p_norm": 55.0, "sa": 51.0}}
     path.write_text(json.dumps(stale))
     data = study_env / "data" / "synth_ir"
     with pytest.raises(ConfigError, match=r"ostrack__seed0__2x32v1\.json: made with other settings than variant "
@@ -440,7 +474,11 @@ def test_a_record_of_other_settings_is_refused_not_skipped_and_a_broken_one_is_n
         complete_run(variant, 0, TINY, data, study_env / "out")
     for key, value, message in (("seed", None, "'seed' missing or not a JSON int"),
                                 ("chosen_epoch", "2", "'chosen_epoch' missing or not a JSON int"),
-                                ("test", {"p": 1.0}, "'test' has no numeric 'auc'")):
+                                ("test", {"p": 1.0}, "'test' has no numeric 'auc'"),
+                                ("test", {"auc": 1.0, "p": 1.0, "p_norm": 1.0}, "'test' has no numeric 'sa'"),
+                                ("chosen_epoch", 4, "'val_auc' has no number for its 'chosen_epoch' 4"),
+                                ("budget", {"epochs": 2}, "'budget' is not {epochs, samples_per_epoch, eval_every}"),
+                                ("holdout", {"p": 1.0}, "'holdout' has no numeric 'auc'")):
         path.write_text(json.dumps({**stale, key: value} if value is not None else
                                    {k: v for k, v in stale.items() if k != key}))
         with pytest.raises(DataError, match=message):
@@ -452,7 +490,7 @@ def test_reproduce_checks_its_options_before_it_generates_a_benchmark(tmp_path: 
     for options, message in ((["--variants", "nope"], "--variants: nope not in study 'main'"),
                              (["--jobs", "0"], "--jobs must be at least 1"),
                              (["--seeds", "1,1"], "seed 1 given more than once"),
-                             (["--eval_every", "0"], "--eval_every must be >= 1")):
+                             (["--eval_every", "0"], "eval_every must each be >= 1")):
         done = subprocess.run([sys.executable, str(REPO_ROOT / "tracking" / "reproduce.py"), "--study", "main",
                                "--data", str(data), *options], capture_output=True, text=True, check=False)
         assert done.returncode == 2 and message in done.stderr and done.stderr.strip().count("\n") == 0

@@ -17,15 +17,22 @@ from typing import Any, Literal, Sequence
 from lib.registry import REPO_ROOT
 from lib.study.studies import Variant
 from lib.synthetic.target import DEFAULT_CROSSOVER
+from lib.test.analysis.report import METRICS
 from lib.utils.errors import ConfigError, DataError
 
 RESULTS_DIR_VARIABLE = "CMRTRACK_RESULTS_DIR"  # see the module docstring
 SEQUENCE_AUC = "sequence_auc"  # the key of a split's per-sequence AUCs in a record (lib.study.reproduce.score_results)
 AUC_DECIMALS = 9  # AUCs and their means are compared rounded to this many decimals: equal sums in another order tie
-HOLDOUT_RUN_ID = 60  # results of the held-out set go to <config>_060/ beside the val passes' <config>_<epoch>/
-LARGE_VAL_RUN_ID = 1000  # the larger val benchmark's pass of epoch e goes to <config>_<1000 + e>/
-LAST_EPOCH_RUN_ID = 74
-HOLDOUT_INVERT_RUN_ID = 82  # the held-out sequences with invert crossovers go to <config>_082/
+# Results folders ``<config>_<run id>/`` of a run's passes, in three bands that never overlap: the val pass of
+# epoch e (1 <= e <= MAX_EPOCHS) in <config>_<e>/, the larger val benchmark's pass of epoch e in
+# <config>_<LARGE_VAL_RUN_ID + e>/, and every other pass (held-out sets, decoding rules, lib.study.oracle's modes)
+# at a fixed id from PASS_RUN_ID_BASE on.
+MAX_EPOCHS = 999
+LARGE_VAL_RUN_ID = 1000
+PASS_RUN_ID_BASE = 2000
+HOLDOUT_RUN_ID = PASS_RUN_ID_BASE + 60
+LAST_EPOCH_RUN_ID = PASS_RUN_ID_BASE + 74  # the last_epoch rule's test pass; its held-out pass is the id after
+HOLDOUT_INVERT_RUN_ID = PASS_RUN_ID_BASE + 82
 # Held-out benchmarks that the chosen checkpoint of a run is tracked on once (``split`` -> results folder run id).
 HOLDOUT_RUN_IDS = {"holdout": HOLDOUT_RUN_ID, "holdout_invert": HOLDOUT_INVERT_RUN_ID}
 HoldoutSplit = Literal["holdout", "holdout_invert"]
@@ -40,8 +47,9 @@ class DecodingRule:
     """A test-time rule, tried on val as a model choice: ``options`` override TEST.* keys of the trackers of
     ``scripts``; ``epoch`` says which checkpoint it tracks: the one chosen on the val split (``"chosen"``), the last
     one (``"last"``, OSTrack's ``TEST.EPOCH`` convention) or the one with the best AUC on the val split of a larger
-    val benchmark (``"large_val"``; every evaluated epoch is tracked there). Its val and test results go to
-    ``<config>_<run_id>/``, its held-out results to ``<config>_<run_id + 1>/``."""
+    val benchmark (``"large_val"``; every evaluated epoch is tracked there). A rule with options tracks val and
+    test into ``<config>_<run_id>/`` and the held-out set into ``<config>_<run_id + 1>/``; a rule without options
+    reuses the passes that tracked its checkpoint already (lib.study.reproduce's ``_results_run_ids``)."""
 
     name: str
     label: str
@@ -52,15 +60,15 @@ class DecodingRule:
 
 
 DECODING_RULES = {rule.name: rule for rule in (
-    DecodingRule("no_window", "no Hann window", ("TEST.WINDOW=False",), ("ostrack", "cmrtrack"), 70),
+    DecodingRule("no_window", "no Hann window", ("TEST.WINDOW=False",), ("ostrack", "cmrtrack"), PASS_RUN_ID_BASE + 70),
     DecodingRule("window_on_appearance", "window on S_t only, motion correction unwindowed",
-                 ("TEST.WINDOW_ON=appearance",), ("cmrtrack",), 72),
+                 ("TEST.WINDOW_ON=appearance",), ("cmrtrack",), PASS_RUN_ID_BASE + 72),
     DecodingRule("last_epoch", "last checkpoint instead of the val-chosen one, default decoding", (),
                  ("ostrack", "cmrtrack"), LAST_EPOCH_RUN_ID, epoch="last"),
     DecodingRule("large_val", "checkpoint chosen on the larger val benchmark (--large_val), default decoding", (),
-                 ("ostrack", "cmrtrack"), 76, epoch="large_val"),
+                 ("ostrack", "cmrtrack"), PASS_RUN_ID_BASE + 76, epoch="large_val"),
     DecodingRule("reliability_one", "r_t = 1 in the fusion instead of the reliability MLP's output",
-                 ("TEST.RELIABILITY=one",), ("cmrtrack",), 78),
+                 ("TEST.RELIABILITY=one",), ("cmrtrack",), PASS_RUN_ID_BASE + 78),
 )}
 
 DEFAULT_RULE_LABEL = "Hann window on the decoded map (default)"
@@ -70,11 +78,22 @@ RULE_SPLITS = ("val", "test", "holdout")
 @dataclass(frozen=True)
 class Budget:
     """Training budget of every run: ``epochs`` x ``samples_per_epoch``; a checkpoint and a val evaluation every
-    ``eval_every`` epochs (and after the last)."""
+    ``eval_every`` epochs (and after the last).
+
+    Raises:
+        ConfigError: a number is below 1, or ``epochs`` is above :data:`MAX_EPOCHS` (the val passes' results
+            folders would run into the larger val benchmark's).
+    """
 
     epochs: int = 12
     samples_per_epoch: int = 2048
     eval_every: int = 2
+
+    def __post_init__(self) -> None:
+        if min(self.epochs, self.samples_per_epoch, self.eval_every) < 1:
+            raise ConfigError(f"budget '{self.name}': epochs, samples per epoch and eval_every must each be >= 1")
+        if self.epochs > MAX_EPOCHS:
+            raise ConfigError(f"budget '{self.name}': at most {MAX_EPOCHS} epochs")
 
     def options(self) -> tuple[str, ...]:
         return (f"TRAIN.EPOCH={self.epochs}", f"DATA.TRAIN.SAMPLE_PER_EPOCH={self.samples_per_epoch}",
@@ -84,12 +103,17 @@ class Budget:
         return sorted(set(range(self.eval_every, self.epochs + 1, self.eval_every)) | {self.epochs})
 
     @property
+    def name(self) -> str:
+        """``"<epochs>x<samples>v<eval_every>"``, e.g. ``"24x2048v2"`` (lib.study.cli.parse_budget reads it)."""
+        return f"{self.epochs}x{self.samples_per_epoch}v{self.eval_every}"
+
+    @property
     def suffix(self) -> str:
         """``""`` for the default budget, else ``"__<epochs>x<samples>v<eval_every>"``: runs and tables of another
         budget are kept apart from the default study's."""
         if self == Budget():
             return ""
-        return f"__{self.epochs}x{self.samples_per_epoch}v{self.eval_every}"
+        return f"__{self.name}"
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -113,17 +137,17 @@ def parse_rules(text: str, allow_default: bool = True) -> list[DecodingRule | No
     stands for ``default``, the study's own checkpoint choice and decoding. Empty items are ignored.
 
     Raises:
-        ConfigError: an unknown name, or ``default`` where ``allow_default`` is False.
+        ConfigError: an unknown name, ``default`` where ``allow_default`` is False, or a name given twice.
     """
     known = (["default"] if allow_default else []) + list(DECODING_RULES)
-    rules: list[DecodingRule | None] = []
-    for name in (item.strip() for item in text.split(",")):
-        if not name:
-            continue
+    names = [item.strip() for item in text.split(",") if item.strip()]
+    for name in names:
         if name not in known:
             raise ConfigError(f"--rules: unknown rule {name!r} (known: {', '.join(known)})")
-        rules.append(None if name == "default" else DECODING_RULES[name])
-    return rules
+    repeated = sorted({name for name in names if names.count(name) > 1})
+    if repeated:
+        raise ConfigError(f"--rules: {', '.join(repeated)} given more than once in {text!r}")
+    return [None if name == "default" else DECODING_RULES[name] for name in names]
 
 
 def results_dir() -> Path:
@@ -162,7 +186,7 @@ def read_record(path: Path) -> dict[str, Any]:
 
     Raises:
         DataError: naming the file, when it is not a JSON object with the keys and types of :data:`RECORD_FIELDS`
-            and a numeric ``test.auc``.
+            and the scores that :func:`_check_scores` names.
     """
     try:
         record = json.loads(path.read_text())
@@ -173,9 +197,31 @@ def read_record(path: Path) -> dict[str, Any]:
     for key, kind in RECORD_FIELDS.items():
         if not isinstance(record.get(key), kind) or isinstance(record.get(key), bool):
             raise DataError(f"{path}: not a run record ('{key}' missing or not a JSON {kind.__name__})")
-    if not isinstance(record["test"].get("auc"), (int, float)):
-        raise DataError(f"{path}: not a run record ('test' has no numeric 'auc')")
+    _check_scores(path, record)
     return record
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _check_scores(path: Path, record: dict[str, Any]) -> None:
+    """DataError naming ``path`` unless ``record``'s budget has :class:`Budget`'s fields as integers, its val curve
+    holds the chosen epoch, its test scores have every metric of the protocol (lib.test.analysis.report) and each held-out split it
+    has a numeric AUC."""
+    budget = record["budget"]
+    if set(budget) != set(Budget.__dataclass_fields__) or not all(isinstance(v, int) for v in budget.values()):
+        raise DataError(f"{path}: not a run record ('budget' is not {{{', '.join(Budget.__dataclass_fields__)}}} "
+                        f"as integers: {budget})")
+    if not _is_number(record["val_auc"].get(str(record["chosen_epoch"]))):
+        raise DataError(f"{path}: not a run record ('val_auc' has no number for its 'chosen_epoch' "
+                        f"{record['chosen_epoch']})")
+    for metric in METRICS:
+        if not _is_number(record["test"].get(metric)):
+            raise DataError(f"{path}: not a run record ('test' has no numeric {metric!r})")
+    for split in HOLDOUT_RUN_IDS:
+        if split in record and not (isinstance(record[split], dict) and _is_number(record[split].get("auc"))):
+            raise DataError(f"{path}: not a run record ({split!r} has no numeric 'auc')")
 
 
 def _same_settings(record: dict[str, Any], variant: Variant, budget: Budget) -> bool:
@@ -216,10 +262,11 @@ def records_of_seeds(variant: Variant, budget: Budget, seeds: Sequence[int] = ()
     """
     records = {record["seed"]: record for record in load_records(variant, budget)}
     if not records:
-        raise ConfigError(f"{variant.name}: no record with this budget")
+        raise ConfigError(f"{variant.name}: no record with budget {budget.name} in {results_dir() / 'runs'}")
     missing = sorted(set(seeds) - set(records))
     if missing:
-        raise ConfigError(f"{variant.name}: no record with this budget for seed {', '.join(map(str, missing))}")
+        raise ConfigError(f"{variant.name}: no record with budget {budget.name} for seed "
+                          f"{', '.join(map(str, missing))} in {results_dir() / 'runs'}")
     return {seed: records[seed] for seed in sorted(set(seeds) if seeds else set(records))}
 
 
