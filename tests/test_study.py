@@ -325,14 +325,14 @@ def test_a_decoding_rule_tracks_its_checkpoint_once_per_split(study_env: Path, m
 
     def default_decoding(epoch: int) -> list[tuple]:
         """A checkpoint already tracked with default decoding is read from that pass's folders."""
-        test_id, holdout_id = (None, 60) if epoch == chosen else (74, 75) if epoch == last else (76, 77)
+        test_id, holdout_id = (None, 2060) if epoch == chosen else (2074, 2075) if epoch == last else (2076, 2077)
         return [("synth_ir_val", 1, epoch, epoch, base_option), ("synth_ir_test", 1, epoch, test_id, base_option),
                 ("synth_ir_test", 2, epoch, holdout_id, base_option)]
 
-    assert tracked == [("synth_ir_test", 2, chosen, 60, base_option),
-                       ("synth_ir_val", 1, chosen, 70, "TEST.WINDOW=False"),
-                       ("synth_ir_test", 1, chosen, 70, "TEST.WINDOW=False"),
-                       ("synth_ir_test", 2, chosen, 71, "TEST.WINDOW=False"),
+    assert tracked == [("synth_ir_test", 2, chosen, 2060, base_option),
+                       ("synth_ir_val", 1, chosen, 2070, "TEST.WINDOW=False"),
+                       ("synth_ir_test", 1, chosen, 2070, "TEST.WINDOW=False"),
+                       ("synth_ir_test", 2, chosen, 2071, "TEST.WINDOW=False"),
                        *default_decoding(last),
                        ("synth_ir_val", 2, 1, 1001, base_option), ("synth_ir_val", 2, 2, 1002, base_option),
                        *default_decoding(large_epoch)]
