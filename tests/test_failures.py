@@ -144,15 +144,20 @@ def test_a_rows_counts_sum_over_its_recorded_runs(synth_pair: Path, tmp_path: Pa
         record_path(variant, seed).write_text(json.dumps(record))
     conditions = benchmark_conditions(synth_pair)
     scored_frames = sum(int(c.exist[1:].sum()) for c in conditions.values())
-    seeds, exact = row_condition_counts(variant, Budget(), None, "test", conditions, out, seeds=[0])
+    seeds, exact = row_condition_counts(variant, Budget(), None, "test", conditions, synth_pair, out, seeds=[0])
     assert seeds == [0] and exact.frames.sum() == scored_frames and exact.failed.sum() == 0
     assert exact.onsets.sum() == 0 and exact.loss_frames.sum() == 0
-    seeds, both = row_condition_counts(variant, Budget(), None, "test", conditions, out, min_run=3)
+    seeds, both = row_condition_counts(variant, Budget(), None, "test", conditions, synth_pair, out, min_run=3)
     assert seeds == [0, 1] and both.frames.sum() == 2 * scored_frames
     assert both.failed.sum() == scored_frames and both.onsets.sum() == len(conditions)
     assert both.loss_frames.sum() == scored_frames  # seed 1 loses each sequence at frame 1 for good
     with pytest.raises(ConfigError, match="ostrack_sf6: no record with budget 12x2048v2 for seed 2"):
-        row_condition_counts(variant, Budget(), None, "test", conditions, out, seeds=[0, 2])
+        row_condition_counts(variant, Budget(), None, "test", conditions, synth_pair, out, seeds=[0, 2])
+    record = json.loads(record_path(variant, 0).read_text())
+    record["holdout"] = {**record["test"], "root": "another_benchmark"}
+    record_path(variant, 0).write_text(json.dumps(record))
+    with pytest.raises(ConfigError, match=f"its held-out .* scored on another_benchmark, not on {synth_pair.name}"):
+        row_condition_counts(variant, Budget(), None, "holdout", conditions, synth_pair, out, seeds=[0])
 
 
 @pytest.mark.parametrize("options, message", [

@@ -73,7 +73,7 @@ def main() -> int:
         counts, runs, lines = {}, {}, []
         for name in names:
             used, counts[rows[name].label] = row_condition_counts(rows[name], budget, rule, args.split, conditions,
-                                                                 out_root, seeds, **options)
+                                                                 root, out_root, seeds, **options)
             runs[rows[name].label] = len(used)
             lines.append(f"- {rows[name].label}: seeds {','.join(map(str, used))}")
         title = f"{'default decoding' if rule is None else rule.label}, {args.split}, {len(conditions)} sequences"

@@ -7,8 +7,8 @@ from typing import Sequence
 
 from lib.registry import get_script
 from lib.study.pipeline import load_split
-from lib.study.records import Budget, DecodingRule, ScoredSplit, records_of_seeds
-from lib.study.reproduce import results_folder
+from lib.study.records import SPLIT_NAMES, Budget, DecodingRule, ScoredSplit, record_path, records_of_seeds
+from lib.study.reproduce import check_scored_root, results_folder, split_scores
 from lib.study.studies import Variant
 from lib.test.analysis.failures import (ConditionCounts, FrameConditions, conditions_from_simulation,
                                         count_conditions, simulate_benchmark_sequence)
@@ -28,18 +28,22 @@ def tracked_search_factor(variant: Variant) -> float:
 
 
 def row_condition_counts(variant: Variant, budget: Budget, rule: DecodingRule | None,
-                         split: ScoredSplit, conditions: dict[str, FrameConditions], out_root: Path,
+                         split: ScoredSplit, conditions: dict[str, FrameConditions], root: Path, out_root: Path,
                          seeds: Sequence[int] = (), **options: float) -> tuple[list[int], ConditionCounts]:
     """The seeds used (every recorded seed, or ``seeds``) and the condition counts summed over their runs on
-    ``split``, tracked with the default decoding (``rule`` None) or ``rule``; ``options`` go to
-    :func:`count_conditions` (``iou_threshold``, ``min_run``, ``still_px``, ``fast_px``).
+    ``split``, tracked with the default decoding (``rule`` None) or ``rule``; ``conditions`` are the
+    :func:`benchmark_conditions` of the benchmark folder ``root``; ``options`` go to :func:`count_conditions`
+    (``iou_threshold``, ``min_run``, ``still_px``, ``fast_px``).
 
     Raises:
-        ConfigError: a requested seed has no record with ``budget``, or ``variant`` has none at all; as
-            :func:`results_folder`.
+        ConfigError: a requested seed has no record with ``budget``, or ``variant`` has none at all; a record
+            scored ``split`` on a benchmark folder of another name than ``root``; as :func:`results_folder`.
         DataError: a result file is missing or malformed.
     """
     records = records_of_seeds(variant, budget, seeds)
+    for seed, record in records.items():
+        check_scored_root(record_path(variant, seed, budget), f"its {SPLIT_NAMES[split]}",
+                          split_scores(variant, record, rule, split).get("root"), root)
     folders = [results_folder(variant, record, out_root, rule, split) for record in records.values()]
     return list(records), folder_condition_counts(folders, conditions, tracked_search_factor(variant), **options)
 

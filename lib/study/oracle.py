@@ -22,9 +22,8 @@ from lib.study.studies import Variant
 from lib.test.analysis.failures import ConditionCounts, FrameConditions
 from lib.test.analysis.oracle import ORACLE_MODES, OracleMotionTracker, shown_frames
 from lib.test.analysis.report import markdown_table
-from lib.test.analysis.results_io import tracker_dir
 from lib.test.evaluation.tracker import Tracker, track_sequence
-from lib.test.parameter import build_parameters, config_label
+from lib.test.parameter import build_parameters
 from lib.utils.errors import ConfigError
 
 LOGGER = logging.getLogger("lib.study")
@@ -37,8 +36,7 @@ ORACLE_SPLITS = ("test", "holdout")
 def oracle_folder(variant: Variant, record: dict[str, Any], mode: str, split: str, out_root: Path) -> Path:
     """The results folder of ``record``'s run tracked with ``mode``'s motion maps on ``split``."""
     run = study_run(variant, record["seed"], Budget(**record["budget"]), out_root)
-    return tracker_dir(run.script, config_label(run.config), "synth_ir_test", run.save_dir,
-                       ORACLE_RUN_IDS[mode, split]).resolve()
+    return run.results_folder("synth_ir_test", ORACLE_RUN_IDS[mode, split])
 
 
 def track_oracle(variant: Variant, record: dict[str, Any], mode: str, split: str, root: Path, out_root: Path,

@@ -22,7 +22,8 @@ from lib.synthetic.writer import CONFIG_FILE, parse_frames, read_config
 from lib.test.evaluation.datasets import Sequence, get_dataset
 from lib.test.evaluation.running import run_dataset
 from lib.test.evaluation.tracker import Tracker
-from lib.test.parameter import build_parameters, default_checkpoint
+from lib.test.analysis.results_io import tracker_dir
+from lib.test.parameter import build_parameters, config_label, default_checkpoint
 from lib.train.admin.environment import env_settings
 from lib.train.train_script import TrainRequest, run as run_training
 from lib.utils.antiuav_io import INCOMPLETE_MARKER, LABEL_FILE
@@ -56,6 +57,11 @@ class Run:
     def checkpoint(self, epoch: int) -> Path:
         """The run's checkpoint file of ``epoch`` (OSTrack's ``<prefix>_ep0012.pth.tar`` under ``save_dir``)."""
         return default_checkpoint(self.script, self.config, epoch, self.save_dir)
+
+    def results_folder(self, dataset: str, run_id: int | None) -> Path:
+        """The run's absolute folder of result files for ``dataset`` tracked as ``run_id`` (the folder a
+        :class:`Tracker` with that run id writes under ``save_dir``)."""
+        return tracker_dir(self.script, config_label(self.config), dataset, self.save_dir, run_id).resolve()
 
 
 def benchmark_complete(root: Path, splits: dict[str, int]) -> bool:

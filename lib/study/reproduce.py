@@ -36,9 +36,7 @@ from lib.study.records import (AUC_DECIMALS, DECODING_RULES, HOLDOUT_RUN_IDS, LA
 from lib.study.studies import Variant, get_study
 from lib.study.tables import write_tables
 from lib.test.analysis.report import evaluate_trackers
-from lib.test.analysis.results_io import tracker_dir
 from lib.test.evaluation.running import WORKER_LOG_FORMAT
-from lib.test.parameter import config_label
 from lib.utils.errors import ConfigError, DataError
 from lib.utils.io import atomic_write_json
 from lib.utils.machine import cpu_description
@@ -184,7 +182,7 @@ def results_folder(variant: Variant, record: dict[str, Any], out_root: Path, rul
     split_scores(variant, record, rule, split)
     run = study_run(variant, record["seed"], Budget(**record["budget"]), out_root)
     run_id = _results_run_ids(rule, record, rule_epoch(record, rule, _rule_entry(record, rule)))[split]
-    return tracker_dir(run.script, config_label(run.config), "synth_ir_test", run.save_dir, run_id).resolve()
+    return run.results_folder("synth_ir_test", run_id)
 
 
 def _rule_entry(record: dict[str, Any], rule: DecodingRule | None) -> dict[str, Any]:
