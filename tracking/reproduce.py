@@ -28,7 +28,7 @@ import _init_paths  # noqa: F401
 
 from lib.registry import REPO_ROOT
 from lib.study.cli import add_budget_arguments, budget_from_args
-from lib.study.pipeline import BENCHMARK_FRAMES, BENCHMARK_SPLITS, ensure_benchmark
+from lib.study.pipeline import BENCHMARK_FRAMES, BENCHMARK_SPLITS, STUDY_BENCHMARK_SEED, ensure_benchmark
 from lib.study.records import DECODING_RULES, SPLIT_CROSSOVER, parse_rules, parse_seeds
 from lib.study.reproduce import check_study_options, run_study
 from lib.study.studies import STUDIES
@@ -81,7 +81,7 @@ def main() -> int:
     only = [v.strip() for v in args.variants.split(",") if v.strip()]
     check_study_options(args.study, only, args.jobs)
     data = Path(args.data).resolve() if args.data else env_settings().synth_ir_dir
-    ensure_benchmark(data, BENCHMARK_SPLITS, BENCHMARK_FRAMES, seed=0)
+    ensure_benchmark(data, BENCHMARK_SPLITS, BENCHMARK_FRAMES, seed=STUDY_BENCHMARK_SEED)
     holdout = Path(args.holdout).resolve() if args.holdout else None
     if holdout is not None:
         ensure_benchmark(holdout, HOLDOUT_SPLITS, BENCHMARK_FRAMES, seed=HOLDOUT_SEED)

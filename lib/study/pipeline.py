@@ -35,6 +35,8 @@ BENCHMARK_SPLITS = {"train": 40, "val": 8, "test": 20}
 """Sequences per split of the built-in synthetic benchmark that the demo and the study train and score on."""
 BENCHMARK_FRAMES = "150"
 """Frames per sequence of the built-in benchmark (``make_synthetic.py --frames``)."""
+STUDY_BENCHMARK_SEED = 0
+"""Generator seed of the built-in benchmark that the study trains and scores on (the demo takes ``--seed``)."""
 RUN_DATA_FILE = "synth_ir_root.json"
 """In a run folder: the benchmark folder that the run trains on (:func:`claim_data`)."""
 
