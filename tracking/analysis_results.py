@@ -46,7 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main() -> int:
     args = build_parser().parse_args()
     save_dir = Path(args.save_dir) if args.save_dir else env_settings().save_dir
-    sources = [parse_tracker(t, args.dataset, save_dir) for t in args.trackers] + [parse_results(r) for r in args.results]
+    sources = ([parse_tracker(t, args.dataset, save_dir) for t in args.trackers]
+               + [parse_results(r) for r in args.results])
     if not sources:
         raise ConfigError("give at least one tracker (--trackers SCRIPT:CONFIG or --results NAME=DIR)")
     baseline = args.baseline if args.baseline is not None else sources[0].name

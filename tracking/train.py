@@ -2,8 +2,8 @@
 
 ``--mode single`` trains in this process; ``--mode multiple --nproc_per_node N`` runs N DistributedDataParallel
 processes through ``python -m torch.distributed.run --standalone`` (gloo on CPU, at most one process per
-usable core; nccl on CUDA, at most one process per GPU). If a worker fails, torchrun stops all of them and this command exits
-with torchrun's status after a one-line error. Training resumes from the newest complete checkpoint in
+usable core; nccl on CUDA, at most one process per GPU). If a worker fails, torchrun stops all of them and this
+command exits with torchrun's status after a one-line error. Training resumes from the newest complete checkpoint in
 ``<save_dir>/checkpoints/train/<script>/<config>/``.
 """
 from __future__ import annotations

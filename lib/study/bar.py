@@ -187,7 +187,8 @@ def bar_table(budget: Budget, rules: Sequence[DecodingRule | None] = (None,), ma
             continue
         plateau = checks[0].plateau
         plateaus.append([setting, ",".join(map(str, sorted(plateau.gains))) or "-", _gains(plateau.gains, tolerance),
-                         _gains(plateau.large_val_gains, tolerance), f"{'yes' if plateau.holds else 'no'} ({plateau.curve})"])
+                         _gains(plateau.large_val_gains, tolerance),
+                         f"{'yes' if plateau.holds else 'no'} ({plateau.curve})"])
         for check in checks:
             scored_rules.add(check.rule)
             failed = [name for name, holds in check.conditions.items() if not holds]

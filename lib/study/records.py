@@ -207,8 +207,8 @@ def _is_number(value: Any) -> bool:
 
 def _check_scores(path: Path, record: dict[str, Any]) -> None:
     """DataError naming ``path`` unless ``record``'s budget has :class:`Budget`'s fields as integers, its val curve
-    holds the chosen epoch, its test scores have every metric of the protocol (lib.test.analysis.report) and each held-out split it
-    has a numeric AUC."""
+    holds the chosen epoch, its test scores have every metric of the protocol (lib.test.analysis.report) and each
+    held-out split it has a numeric AUC."""
     budget = record["budget"]
     if set(budget) != set(Budget.__dataclass_fields__) or not all(isinstance(v, int) for v in budget.values()):
         raise DataError(f"{path}: not a run record ('budget' is not {{{', '.join(Budget.__dataclass_fields__)}}} "

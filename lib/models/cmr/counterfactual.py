@@ -108,7 +108,8 @@ class TargetEraser:
             local = _masked_channel_mean(images, ring)
             return torch.where(has_ring, local, _masked_channel_mean(images, whole)).expand_as(images)
         if self.mode == "zero":
-            return torch.tensor(self.black, dtype=images.dtype, device=images.device).view(1, -1, 1, 1).expand_as(images)
+            black = torch.tensor(self.black, dtype=images.dtype, device=images.device)
+            return black.view(1, -1, 1, 1).expand_as(images)
         if self.mode == "noise":
             mean = _masked_channel_mean(images, whole)
             std = images.std(dim=(2, 3), keepdim=True)

@@ -96,5 +96,6 @@ class CMRTrackActor(OSTrackActor):
         stats.update({"Resp/s_f": float(_masked_mean(s_f, positive).detach()),
                       "Resp/s_b": float(_masked_mean(s_b, positive).detach()),
                       "Reliability": float(out["reliability"].detach().mean())})
-        terms = {"cf": (train.CF_WEIGHT, l_cf), "cf_bg": (train.CF_BG_WEIGHT, l_cf_bg), "rel": (train.REL_WEIGHT, l_rel)}
+        terms = {"cf": (train.CF_WEIGHT, l_cf), "cf_bg": (train.CF_BG_WEIGHT, l_cf_bg),
+                 "rel": (train.REL_WEIGHT, l_rel)}
         return terms, stats
