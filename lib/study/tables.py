@@ -12,9 +12,9 @@ from typing import Any, Sequence
 from matplotlib.figure import Figure
 
 from lib.study import records as run_records
+from lib.study.pipeline import BENCHMARK_FRAMES, BENCHMARK_SPLITS, STUDY_BENCHMARK_SEED
 from lib.study.records import (AUC_DECIMALS, DECODING_RULES, DEFAULT_RULE_LABEL, HOLDOUT_RUN_IDS, RULE_SPLITS, Budget,
                                aucs_by_split, large_val_curve, load_records, rule_epoch)
-from lib.study.pipeline import BENCHMARK_FRAMES, BENCHMARK_SPLITS, STUDY_BENCHMARK_SEED
 from lib.study.studies import STUDIES, Variant, get_study
 from lib.test.analysis.plots import save_figure
 from lib.test.analysis.report import METRICS, markdown_table
