@@ -7,7 +7,8 @@ above ``no_counterfactual``, both above the baseline, the baseline's val AUC at 
 
 Reads only ``docs/results/runs/*.json``, so it runs on a fresh clone. Prints the baseline's plateau gains per
 setting (lib.study.studies.BAR_ROWS: the search factors and the fixes tried) and, per setting, checkpoint rule and
-split, the paired ΔAUC of the three rows and the conditions that fail (lib/study/bar.py). The bar names the test split; the held-out rows are shown beside.
+split, the paired ΔAUC of the three rows and the conditions that fail (lib/study/bar.py). The bar names the test
+split; the held-out rows are shown beside.
 With ``--budgets`` it prints instead, for every row of the bar, the last checkpoints' AUC per budget and the paired
 gain over the budget before it: whether a larger budget still helps.
 """

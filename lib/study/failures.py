@@ -7,8 +7,8 @@ from typing import Sequence
 
 from lib.registry import get_script
 from lib.study.pipeline import load_split
-from lib.study.records import SPLIT_NAMES, Budget, DecodingRule, ScoredSplit, record_path, records_of_seeds
-from lib.study.reproduce import check_scored_root, results_folder, split_scores
+from lib.study.records import Budget, DecodingRule, ScoredSplit, records_of_seeds
+from lib.study.reproduce import check_records_root, results_folder
 from lib.study.studies import Variant
 from lib.test.analysis.failures import (ConditionCounts, FrameConditions, conditions_from_simulation,
                                         count_conditions, simulate_benchmark_sequence)
@@ -41,9 +41,7 @@ def row_condition_counts(variant: Variant, budget: Budget, rule: DecodingRule | 
         DataError: a result file is missing or malformed.
     """
     records = records_of_seeds(variant, budget, seeds)
-    for seed, record in records.items():
-        check_scored_root(record_path(variant, seed, budget), f"its {SPLIT_NAMES[split]}",
-                          split_scores(variant, record, rule, split).get("root"), root)
+    check_records_root(variant, budget, records.values(), rule, split, root)
     folders = [results_folder(variant, record, out_root, rule, split) for record in records.values()]
     return list(records), folder_condition_counts(folders, conditions, tracked_search_factor(variant), **options)
 

@@ -17,7 +17,7 @@ import numpy as np
 from lib.study.failures import benchmark_conditions, folder_condition_counts, tracked_search_factor
 from lib.study.pipeline import load_split
 from lib.study.records import PASS_RUN_ID_BASE, SPLIT_NAMES, Budget, record_path, records_of_seeds
-from lib.study.reproduce import check_scored_root, require_checkpoint, results_folder, score_results, study_run
+from lib.study.reproduce import check_records_root, require_checkpoint, results_folder, score_results, study_run
 from lib.study.studies import Variant
 from lib.test.analysis.failures import ConditionCounts, FrameConditions
 from lib.test.analysis.oracle import ORACLE_MODES, OracleMotionTracker, shown_frames
@@ -99,9 +99,7 @@ def oracle_table(variant: Variant, budget: Budget, seeds: Sequence[int], split: 
     """
     _check_modes(modes)
     records = _records(variant, budget, seeds, split)
-    for record in records:
-        check_scored_root(record_path(variant, record["seed"], budget), f"its {SPLIT_NAMES[split]}",
-                          record[split].get("root"), root)
+    check_records_root(variant, budget, records, None, split, root)
     conditions = benchmark_conditions(root) if conditions is None else conditions
     scores = {"own": [record[split] for record in records]}
     for mode in modes:

@@ -24,7 +24,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, replace
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 import torch
@@ -154,6 +154,16 @@ def check_scored_root(path: Path, what: str, stored: str | None, root: Path | No
     the command now gives ``root`` of another name (None: the command gives none, nothing to compare)."""
     if root is not None and stored is not None and stored != root.name:
         raise ConfigError(f"{path}: {what} was scored on {stored}, not on {root.name} as given now")
+
+
+def check_records_root(variant: Variant, budget: Budget, records: Iterable[dict[str, Any]],
+                       rule: DecodingRule | None, split: ScoredSplit, root: Path) -> None:
+    """:func:`check_scored_root` for the ``split`` scores of each of ``variant``'s ``records`` (of ``budget``)
+    with the default decoding (``rule`` None) or ``rule``, against the benchmark folder ``root``; raises as
+    :func:`split_scores` where a record has no such scores."""
+    for record in records:
+        check_scored_root(record_path(variant, record["seed"], budget), f"its {SPLIT_NAMES[split]}",
+                          split_scores(variant, record, rule, split).get("root"), root)
 
 
 def _results_run_ids(rule: DecodingRule | None, record: dict[str, Any], epoch: int) -> dict[str, int | None]:
@@ -298,7 +308,7 @@ def score_rule(variant: Variant, seed: int, budget: Budget, rule: DecodingRule, 
         raise ConfigError(f"{path}: rule {rule.name!r} was scored with options {scored.get('options')}, not "
                           f"{list(rule.options)} as defined now")
     check_scored_root(path, f"rule {rule.name!r}'s checkpoint choice", scored.get("large_val", {}).get("root"),
-                large_val_root)
+                      large_val_root)
     if "holdout" in scored:
         check_scored_root(path, f"rule {rule.name!r}'s held-out set", scored["holdout"].get("root"), holdout_root)
     splits = {"val": ("synth_ir_val", data_root), "test": ("synth_ir_test", data_root)}
