@@ -138,7 +138,8 @@ def test_a_rows_counts_sum_over_its_recorded_runs(synth_pair: Path, tmp_path: Pa
     out = tmp_path / "out"
     for seed, shift in ((0, 0.0), (1, 400.0)):  # exact boxes, and boxes far to the right
         record = {"variant": dataclasses.asdict(variant), "seed": seed, "budget": dataclasses.asdict(Budget()),
-                  "chosen_epoch": 12, "val_auc": {"12": 40.0}, "test": {"auc": 40.0, "p": 50.0, "p_norm": 45.0, "sa": 41.0}}
+                  "chosen_epoch": 12, "val_auc": {"12": 40.0},
+                  "test": {"auc": 40.0, "p": 50.0, "p_norm": 45.0, "sa": 41.0}}
         write_fake_results(results_folder(variant, record, out, None, "test"), sequences, shift)
         record_path(variant, seed).parent.mkdir(parents=True, exist_ok=True)
         record_path(variant, seed).write_text(json.dumps(record))

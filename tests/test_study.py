@@ -502,8 +502,8 @@ def test_the_copy_of_a_study_table_in_the_results_doc_follows_the_table(tmp_path
     doc.write_text("# R\n\nGenerated in `docs/results/main.md`; val curves in it.\n\n| old | row |\n|---|---|\n\n"
                    "Budgets: old\n\nProse after.\n")
     tables.sync_table_copy(doc, "main", ["| a |\n|---|\n| 1 |", "", "Budgets: new"])
-    assert doc.read_text() == ("# R\n\nGenerated in `docs/results/main.md`; val curves in it.\n\n| a |\n|---|\n| 1 |\n\n"
-                               "Budgets: new\n\nProse after.\n")
+    assert doc.read_text() == ("# R\n\nGenerated in `docs/results/main.md`; val curves in it.\n\n"
+                               "| a |\n|---|\n| 1 |\n\nBudgets: new\n\nProse after.\n")
     mtime = doc.stat().st_mtime_ns
     tables.sync_table_copy(doc, "main", ["| a |\n|---|\n| 1 |", "", "Budgets: new"])
     tables.sync_table_copy(doc, "ablation", ["| b |"])  # no copy of that table: nothing to do

@@ -215,7 +215,8 @@ def test_parse_rules_maps_names_and_refuses_unknown_ones() -> None:
         parse_rules("best")
     with pytest.raises(ConfigError, match="unknown rule 'default'"):
         parse_rules("default", allow_default=False)
-    with pytest.raises(ConfigError, match="--rules: last_epoch given more than once in 'last_epoch,default,last_epoch'"):
+    with pytest.raises(ConfigError,
+                       match="--rules: last_epoch given more than once in 'last_epoch,default,last_epoch'"):
         parse_rules("last_epoch,default,last_epoch")
 
 

@@ -305,7 +305,8 @@ def test_a_partial_last_loss_line_is_dropped_and_a_broken_middle_one_named(tmp_p
     path.write_text(path.read_text() + '{"epoch": 2, "it')
     assert [(r["epoch"], r["iter"]) for r in read_loss_log(path)] == [(1, 1), (1, 2), (2, 1)]
     log.keep_until(1)
-    assert path.read_text() == '{"epoch": 1, "iter": 1, "Loss/total": 1.0}\n{"epoch": 1, "iter": 2, "Loss/total": 0.5}\n'
+    assert path.read_text() == ('{"epoch": 1, "iter": 1, "Loss/total": 1.0}\n'
+                                '{"epoch": 1, "iter": 2, "Loss/total": 0.5}\n')
     path.write_text('{"epoch": 1}\nnot json\n{"epoch": 2}\n')
     with pytest.raises(DataError, match=r"run.losses.jsonl:2: not a JSON record"):
         read_loss_log(path)
@@ -373,8 +374,8 @@ def test_a_checkpoint_of_another_seed_or_settings_is_refused(uninterrupted: Trai
                                                              tmp_path: Path) -> None:
     _copy_checkpoints(uninterrupted, tmp_path)
     other = make_trainer(tiny_cfg("TRAIN.DROP_PATH_RATE=0.1"), data_root, tmp_path, 0)
-    with pytest.raises(CheckpointError, match=r"OSTrack_ep0002\.pth\.tar: saved with other settings \(1 key differs, first "
-                                              r"TRAIN.DROP_PATH_RATE: 0.2, now 0.1\)"):
+    with pytest.raises(CheckpointError, match=r"OSTrack_ep0002\.pth\.tar: saved with other settings "
+                                              r"\(1 key differs, first TRAIN.DROP_PATH_RATE: 0.2, now 0.1\)"):
         other.load_latest_checkpoint()
     reseeded = make_trainer(tiny_cfg("TRAIN.DROP_PATH_RATE=0.2"), data_root, tmp_path, 0)
     reseeded.settings = dataclasses.replace(reseeded.settings, seed=8)
@@ -417,8 +418,8 @@ def run_train(args: list[str], data_root: Path) -> subprocess.CompletedProcess:
 
 
 def test_ddp_two_processes_on_cpu(data_root: Path, tmp_path: Path) -> None:
-    options = [o for o in TINY if not o.startswith("TRAIN.EPOCH")] + ["TRAIN.EPOCH=1",
-                                                                       "DATA.TRAIN.SAMPLE_PER_EPOCH=16", "DATA.VAL.SAMPLE_PER_EPOCH=8"]
+    options = [o for o in TINY if not o.startswith("TRAIN.EPOCH")]
+    options += ["TRAIN.EPOCH=1", "DATA.TRAIN.SAMPLE_PER_EPOCH=16", "DATA.VAL.SAMPLE_PER_EPOCH=8"]
     result = run_train(["--script", "ostrack", "--config", "vit_tiny_synth", "--save_dir", str(tmp_path),
                         "--mode", "multiple", "--nproc_per_node", "2", "--cfg-options", *options], data_root)
     assert result.returncode == 0, result.stderr[-3000:]
